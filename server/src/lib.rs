@@ -1,0 +1,1 @@
+//! drivecoach library.
