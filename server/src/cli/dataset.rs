@@ -1,0 +1,105 @@
+//! `drivecoach dataset`: synthetic expert runs → recordings + manifest.
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::Context;
+use indicatif::{ProgressBar, ProgressStyle};
+
+use crate::dataset::{DatasetConfig, PAPER_MANEUVERS, Split, generate};
+use crate::sim::course::Course;
+use crate::sim::plant::PlantParams;
+
+/// Arguments of `drivecoach dataset`.
+#[derive(Debug, clap::Args)]
+pub struct DatasetArgs {
+    /// Output directory.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Number of maneuvers.
+    #[arg(long, default_value_t = PAPER_MANEUVERS)]
+    pub maneuvers: usize,
+    /// Number of expert drivers (1–4).
+    #[arg(long, default_value_t = 4)]
+    pub drivers: usize,
+    /// Dataset seed.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Course file (default: the built-in slalom).
+    #[arg(long)]
+    pub course: Option<PathBuf>,
+    /// Worker threads (default: available cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+}
+
+/// Run it.
+pub fn run(args: DatasetArgs) -> anyhow::Result<()> {
+    let course = match &args.course {
+        Some(path) => {
+            Course::load(path).with_context(|| format!("loading course {}", path.display()))?
+        }
+        None => Course::default_slalom()?,
+    };
+    let threads = args
+        .threads
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let cfg = DatasetConfig {
+        out_dir: args.out.clone(),
+        maneuvers: args.maneuvers,
+        drivers: args.drivers,
+        seed: args.seed,
+        course,
+        plant: PlantParams::default(),
+        threads,
+    };
+    let bar = ProgressBar::new(args.maneuvers as u64);
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{elapsed_precise} [{bar:40}] {pos}/{len} maneuvers ({eta} left)",
+        )
+        .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let started = Instant::now();
+    let manifest = generate(&cfg, &|| bar.inc(1))?;
+    bar.finish_and_clear();
+    let samples: u64 = manifest.maneuvers.iter().map(|m| m.ticks).sum();
+    let test = manifest
+        .maneuvers
+        .iter()
+        .filter(|m| m.split == Split::Test)
+        .count();
+    println!(
+        "{} maneuvers ({} train / {} test), {} samples, {} draws rejected, {:.1} s, in {}",
+        manifest.maneuvers.len(),
+        manifest.maneuvers.len() - test,
+        test,
+        samples,
+        manifest.rejected,
+        started.elapsed().as_secs_f64(),
+        args.out.display()
+    );
+    let mut per_driver: BTreeMap<&str, (usize, u64, f64, f64, f64, f64)> = BTreeMap::new();
+    for m in &manifest.maneuvers {
+        let e = per_driver.entry(m.driver.as_str()).or_insert((
+            0,
+            0,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        ));
+        e.0 += 1;
+        e.1 += m.ticks;
+        e.2 = e.2.min(m.speed_min_kmh);
+        e.3 = e.3.max(m.speed_max_kmh);
+        e.4 = e.4.min(m.wheel_min_deg);
+        e.5 = e.5.max(m.wheel_max_deg);
+    }
+    println!("driver  maneuvers  samples  speed km/h      wheel angle deg");
+    for (name, (n, s, vlo, vhi, wlo, whi)) in per_driver {
+        println!("{name:<7} {n:>9}  {s:>7}  {vlo:5.1} – {vhi:5.1}  {wlo:7.1} – {whi:6.1}");
+    }
+    Ok(())
+}

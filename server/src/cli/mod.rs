@@ -1,0 +1,45 @@
+//! Command-line interface: one clap definition, one module per subcommand.
+//! Only wiring lives here; the work is done by the library layers.
+
+mod course;
+mod dataset;
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+/// drivecoach — a haptic driving trainer: simulated car and force-feedback
+/// wheel, a CNN expert and adaptive PD guidance.
+#[derive(Debug, Parser)]
+#[command(name = "drivecoach", version, about)]
+pub struct Cli {
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// Subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Course files: print the JSON Schema, check a file.
+    #[command(subcommand)]
+    Course(course::CourseCmd),
+    /// Generate the synthetic expert dataset (recordings + manifest).
+    Dataset(dataset::DatasetArgs),
+}
+
+/// Parse the command line and run; errors are printed with their causes.
+pub fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Course(cmd) => course::run(cmd),
+        Command::Dataset(args) => dataset::run(args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(1)
+        }
+    }
+}

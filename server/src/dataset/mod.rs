@@ -1,0 +1,292 @@
+//! Synthetic expert runs → one MCAP recording per maneuver plus a manifest,
+//! the training data of the CNN (the paper's 573 maneuvers by four experts,
+//! split 500 train / 73 test by maneuver).
+//!
+//! Each maneuver is a pure function of (course, driver, dataset seed, index):
+//! its RNG seed is derived from those, so the dataset is the same whatever
+//! the number of worker threads. A draw in which the expert would touch a
+//! cone, enter a set or leave the road is rejected, counted, and redrawn.
+
+mod maneuver;
+
+use std::fs;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use rand::SeedableRng;
+use rand::seq::SliceRandom;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::expert::driver::DriverParams;
+use crate::expert::features::{FEATURE_NAMES, FEATURE_UNITS, PERMUTATIONS};
+use crate::expert::styles;
+use crate::session::recorder::{RecordError, Recorder};
+use crate::sim::course::Course;
+use crate::sim::plant::PlantParams;
+
+pub use maneuver::{Maneuver, Rejection, simulate_maneuver};
+
+/// Identifies the manifest format.
+pub const DATASET_FORMAT: &str = "drivecoach-dataset/1";
+/// The paper's maneuver count.
+pub const PAPER_MANEUVERS: usize = 573;
+/// The paper's test-split size.
+pub const PAPER_TEST_MANEUVERS: usize = 73;
+/// Attempts per maneuver before giving up (each rejected draw is counted).
+pub const MAX_ATTEMPTS: u32 = 50;
+
+/// What to generate.
+#[derive(Debug, Clone)]
+pub struct DatasetConfig {
+    /// Output directory (created).
+    pub out_dir: PathBuf,
+    /// Maneuvers in all.
+    pub maneuvers: usize,
+    /// Distinct expert drivers (1–4), assigned round-robin.
+    pub drivers: usize,
+    /// Dataset seed.
+    pub seed: u64,
+    /// The course.
+    pub course: Course,
+    /// Physical parameters.
+    pub plant: PlantParams,
+    /// Worker threads.
+    pub threads: usize,
+}
+
+/// Train or test.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Split {
+    /// Used for training.
+    Train,
+    /// Held out.
+    Test,
+}
+
+/// One maneuver in the manifest.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ManeuverEntry {
+    /// Index, 0-based.
+    pub index: usize,
+    /// Recording file name within the dataset directory.
+    pub file: String,
+    /// Driver name.
+    pub driver: String,
+    /// Seed of the accepted draw.
+    pub seed: u64,
+    /// Split.
+    pub split: Split,
+    /// Lowest speed in the run, km/h.
+    pub speed_min_kmh: f64,
+    /// Highest speed in the run, km/h.
+    pub speed_max_kmh: f64,
+    /// Lowest wheel angle, deg.
+    pub wheel_min_deg: f64,
+    /// Highest wheel angle, deg.
+    pub wheel_max_deg: f64,
+    /// Ticks recorded (= training samples).
+    pub ticks: u64,
+    /// Draws rejected before this one was accepted.
+    pub rejected: u32,
+}
+
+/// The dataset's index.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Manifest {
+    /// [`DATASET_FORMAT`].
+    pub format: String,
+    /// Dataset seed.
+    pub seed: u64,
+    /// Course name.
+    pub course: String,
+    /// Feature names in order.
+    pub feature_names: Vec<String>,
+    /// Feature units in order.
+    pub feature_units: Vec<String>,
+    /// The five permutations of the 5×7 matrix.
+    pub permutations: Vec<Vec<usize>>,
+    /// The drivers' base parameters.
+    pub drivers: Vec<DriverParams>,
+    /// Every maneuver.
+    pub maneuvers: Vec<ManeuverEntry>,
+    /// Draws rejected in all.
+    pub rejected: u32,
+}
+
+/// Why the dataset could not be made.
+#[derive(Debug, thiserror::Error)]
+pub enum DatasetError {
+    /// File system trouble.
+    #[error("{path}: {source}")]
+    Io {
+        /// The path.
+        path: PathBuf,
+        /// The error.
+        source: std::io::Error,
+    },
+    /// Recording trouble.
+    #[error("recording {file}: {source}")]
+    Record {
+        /// The file.
+        file: String,
+        /// The error.
+        source: RecordError,
+    },
+    /// A maneuver could not be drawn cone-free.
+    #[error(
+        "maneuver {index} (driver {driver}): no cone-free draw in {attempts} attempts; last: {last}"
+    )]
+    NoCleanDraw {
+        /// Index.
+        index: usize,
+        /// Driver.
+        driver: String,
+        /// Attempts made.
+        attempts: u32,
+        /// Why the last draw was rejected.
+        last: Rejection,
+    },
+    /// Bad configuration.
+    #[error("bad dataset configuration: {0}")]
+    Config(String),
+}
+
+/// SplitMix64 finaliser: decorrelates seeds derived from small integers.
+pub fn mix_seed(a: u64, b: u64) -> u64 {
+    let mut z = a ^ b.wrapping_mul(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// Which maneuvers are held out: a seeded shuffle, ≈ 73/573 of them.
+pub fn test_indices(maneuvers: usize, seed: u64) -> Vec<usize> {
+    let count = if maneuvers == PAPER_MANEUVERS {
+        PAPER_TEST_MANEUVERS
+    } else {
+        ((maneuvers * PAPER_TEST_MANEUVERS) as f64 / PAPER_MANEUVERS as f64).round() as usize
+    }
+    .min(maneuvers.saturating_sub(1));
+    let mut order: Vec<usize> = (0..maneuvers).collect();
+    order.shuffle(&mut ChaCha8Rng::seed_from_u64(mix_seed(seed, u64::MAX)));
+    let mut test: Vec<usize> = order.into_iter().take(count).collect();
+    test.sort_unstable();
+    test
+}
+
+fn draw(
+    cfg: &DatasetConfig,
+    index: usize,
+    driver: &DriverParams,
+) -> Result<(Maneuver, u32), DatasetError> {
+    let mut last = Rejection::Timeout;
+    for attempt in 0..MAX_ATTEMPTS {
+        let seed = mix_seed(mix_seed(cfg.seed, index as u64), u64::from(attempt));
+        match simulate_maneuver(&cfg.course, &cfg.plant, driver, seed) {
+            Ok(m) => return Ok((m, attempt)),
+            Err(r) => last = r,
+        }
+    }
+    Err(DatasetError::NoCleanDraw {
+        index,
+        driver: driver.name.clone(),
+        attempts: MAX_ATTEMPTS,
+        last,
+    })
+}
+
+fn write_recording(path: &Path, m: &Maneuver) -> Result<(), DatasetError> {
+    let io = |source| DatasetError::Io {
+        path: path.to_owned(),
+        source,
+    };
+    let file = fs::File::create(path).map_err(io)?;
+    let name = path.display().to_string();
+    let rec = |source| DatasetError::Record {
+        file: name.clone(),
+        source,
+    };
+    let recorder = Recorder::new(BufWriter::new(file)).map_err(rec)?;
+    let mut out = m.record(recorder).map_err(rec)?;
+    std::io::Write::flush(&mut out).map_err(io)?;
+    Ok(())
+}
+
+/// Generate the dataset; `progress` is called once per finished maneuver.
+pub fn generate(
+    cfg: &DatasetConfig,
+    progress: &(dyn Fn() + Sync),
+) -> Result<Manifest, DatasetError> {
+    if cfg.maneuvers == 0 || !(1..=styles::EXPERT_COUNT).contains(&cfg.drivers) {
+        return Err(DatasetError::Config(format!(
+            "need at least one maneuver and 1..={} drivers (got {} maneuvers, {} drivers)",
+            styles::EXPERT_COUNT,
+            cfg.maneuvers,
+            cfg.drivers
+        )));
+    }
+    fs::create_dir_all(&cfg.out_dir).map_err(|source| DatasetError::Io {
+        path: cfg.out_dir.clone(),
+        source,
+    })?;
+    let drivers: Vec<DriverParams> = (0..cfg.drivers).map(styles::expert).collect();
+    let test = test_indices(cfg.maneuvers, cfg.seed);
+    let next = AtomicUsize::new(0);
+    let results: Mutex<Vec<Option<Result<ManeuverEntry, DatasetError>>>> =
+        Mutex::new((0..cfg.maneuvers).map(|_| None).collect());
+    std::thread::scope(|scope| {
+        for _ in 0..cfg.threads.max(1) {
+            scope.spawn(|| {
+                loop {
+                    let index = next.fetch_add(1, Ordering::Relaxed);
+                    if index >= cfg.maneuvers {
+                        break;
+                    }
+                    let driver = &drivers[index % drivers.len()];
+                    let split = if test.binary_search(&index).is_ok() {
+                        Split::Test
+                    } else {
+                        Split::Train
+                    };
+                    let entry = draw(cfg, index, driver).and_then(|(m, rejected)| {
+                        let file = format!("m{index:04}.mcap");
+                        write_recording(&cfg.out_dir.join(&file), &m)?;
+                        Ok(m.entry(index, file, split, rejected))
+                    });
+                    if let Ok(mut all) = results.lock() {
+                        all[index] = Some(entry);
+                    }
+                    progress();
+                }
+            });
+        }
+    });
+    let all = results
+        .into_inner()
+        .map_err(|_| DatasetError::Config("a worker thread panicked".into()))?;
+    let mut maneuvers = Vec::with_capacity(cfg.maneuvers);
+    for entry in all {
+        maneuvers
+            .push(entry.ok_or_else(|| DatasetError::Config("a maneuver was not run".into()))??);
+    }
+    let manifest = Manifest {
+        format: DATASET_FORMAT.to_owned(),
+        seed: cfg.seed,
+        course: cfg.course.name.clone(),
+        feature_names: FEATURE_NAMES.iter().map(|s| (*s).to_owned()).collect(),
+        feature_units: FEATURE_UNITS.iter().map(|s| (*s).to_owned()).collect(),
+        permutations: PERMUTATIONS.iter().map(|p| p.to_vec()).collect(),
+        drivers,
+        rejected: maneuvers.iter().map(|m| m.rejected).sum(),
+        maneuvers,
+    };
+    let path = cfg.out_dir.join("manifest.json");
+    let json =
+        serde_json::to_vec_pretty(&manifest).map_err(|e| DatasetError::Config(e.to_string()))?;
+    fs::write(&path, json).map_err(|source| DatasetError::Io { path, source })?;
+    Ok(manifest)
+}

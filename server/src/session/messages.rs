@@ -1,0 +1,203 @@
+//! The messages of a recording (and of the live state stream): Rust structs
+//! with serde and JSON Schema, the one source of truth for MCAP channel
+//! schemas, the OpenAPI document and the web app's generated types.
+//!
+//! Units are SI and radians, named in every field.
+
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
+
+use crate::expert::features::FEATURE_COUNT;
+use crate::sim::plant::{PlantParams, PlantState};
+
+/// Identifies the recording format; bumped on incompatible changes.
+pub const RECORDING_FORMAT: &str = "drivecoach-recording/1";
+
+/// MCAP topics.
+pub mod topics {
+    /// Once, at the start: course, parameters, seed.
+    pub const META: &str = "/drivecoach/meta";
+    /// Every control tick.
+    pub const TICK: &str = "/drivecoach/tick";
+    /// Discrete events (cone hits, watchdog trips, …) as they happen.
+    pub const EVENT: &str = "/drivecoach/event";
+    /// Once, at the end: the run's metrics.
+    pub const SUMMARY: &str = "/drivecoach/summary";
+}
+
+/// The car at the end of a tick.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct CarMsg {
+    /// Centre of gravity along the course, m.
+    pub x_m: f64,
+    /// Centre of gravity across the course, m (left positive).
+    pub y_m: f64,
+    /// Heading from +x, counter-clockwise, rad.
+    pub heading_rad: f64,
+    /// Longitudinal speed, m/s.
+    pub speed_mps: f64,
+    /// Lateral velocity in the car frame, m/s.
+    pub lateral_velocity_mps: f64,
+    /// Yaw rate, rad/s.
+    pub yaw_rate_radps: f64,
+    /// Lateral acceleration, m/s².
+    pub lateral_accel_mps2: f64,
+    /// Road-wheel angle, rad.
+    pub road_wheel_angle_rad: f64,
+}
+
+/// The steering wheel at the end of a tick.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct WheelMsg {
+    /// Angle, rad, positive = left.
+    pub angle_rad: f64,
+    /// Rate, rad/s.
+    pub rate_radps: f64,
+    /// Hand torque in the last substep, N·m.
+    pub hand_torque_nm: f64,
+    /// Guidance (motor) torque in the last substep, N·m.
+    pub guidance_torque_nm: f64,
+    /// Aligning torque felt at the wheel, N·m.
+    pub align_torque_nm: f64,
+}
+
+/// What the driver's hands and feet did this tick.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize, JsonSchema)]
+pub struct InputMsg {
+    /// Commanded hand angle, rad; `None` = hands off.
+    pub hand_angle_rad: Option<f64>,
+    /// Throttle in [0, 1] (pedal driving).
+    pub throttle: f64,
+    /// Brake in [0, 1].
+    pub brake: f64,
+    /// Target speed of the speed profile, m/s, when driving on a profile.
+    pub speed_command_mps: Option<f64>,
+}
+
+/// Something that happened during a tick.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum Event {
+    /// A cone touched for the first time.
+    ConeHit {
+        /// Cone index in the course's cone list.
+        cone: usize,
+        /// The set it belongs to, if any.
+        set: Option<usize>,
+        /// Cone x, m.
+        x_m: f64,
+        /// Cone y, m.
+        y_m: f64,
+    },
+    /// The footprint entered a cone set's area.
+    SetEntered {
+        /// Set index.
+        set: usize,
+    },
+    /// The footprint left the road.
+    OffRoad,
+    /// The car crossed the finish line.
+    Finished,
+    /// A watchdog changed state (input stale, session paused, resumed).
+    Watchdog {
+        /// What happened.
+        state: String,
+    },
+    /// A control command from the driver (start, pause, reset, finish).
+    Control {
+        /// The command.
+        command: String,
+    },
+}
+
+/// One control tick.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct TickRecord {
+    /// Tick index since the start of the run.
+    pub tick: u64,
+    /// Seconds since the start (derived from the substep counter).
+    pub time_s: f64,
+    /// The car.
+    pub car: CarMsg,
+    /// The wheel.
+    pub wheel: WheelMsg,
+    /// The driver's input.
+    pub input: InputMsg,
+    /// The seven features, in `expert::features::FEATURE_NAMES` order.
+    pub features: [f64; FEATURE_COUNT],
+    /// The expert's desired wheel angle, rad (`None` when no expert runs).
+    pub expert_angle_rad: Option<f64>,
+    /// Guidance authority in [0, 1].
+    pub authority: f64,
+    /// Events of this tick.
+    pub events: Vec<Event>,
+}
+
+impl TickRecord {
+    /// Fill car and wheel from the plant state.
+    pub fn state_parts(params: &PlantParams, s: &PlantState) -> (CarMsg, WheelMsg) {
+        (
+            CarMsg {
+                x_m: s.car.x_m,
+                y_m: s.car.y_m,
+                heading_rad: s.car.heading_rad,
+                speed_mps: s.car.speed_mps,
+                lateral_velocity_mps: s.car.lateral_velocity_mps,
+                yaw_rate_radps: s.car.yaw_rate_radps,
+                lateral_accel_mps2: s.car.lateral_accel_mps2,
+                road_wheel_angle_rad: params.road_wheel_angle_rad(s.wheel.angle_rad),
+            },
+            WheelMsg {
+                angle_rad: s.wheel.angle_rad,
+                rate_radps: s.wheel.rate_radps,
+                hand_torque_nm: s.torques.hand_nm,
+                guidance_torque_nm: s.torques.guidance_nm,
+                align_torque_nm: s.torques.align_nm,
+            },
+        )
+    }
+}
+
+/// The start of a recording: everything needed to reproduce the run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct MetaRecord {
+    /// [`RECORDING_FORMAT`].
+    pub format: String,
+    /// What kind of run: "dataset", "trainee", "autopilot", "demo".
+    pub mode: String,
+    /// The course (inline, so the recording is self-contained).
+    pub course: crate::sim::course::Course,
+    /// Physical parameters in force.
+    pub plant: PlantParams,
+    /// Seed of the run's randomness.
+    pub seed: u64,
+    /// Everything else in force (driver, speed profile, guidance…), free-form JSON.
+    pub parameters: serde_json::Value,
+}
+
+/// The end of a recording: the run's metrics.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct SummaryRecord {
+    /// The car crossed the finish line.
+    pub completed: bool,
+    /// Control ticks run.
+    pub ticks: u64,
+    /// Duration, s.
+    pub duration_s: f64,
+    /// Distinct cones hit.
+    pub cones_hit: u32,
+    /// Set areas entered.
+    pub sets_entered: u32,
+    /// Ticks with the footprint off the road.
+    pub off_road_ticks: u64,
+    /// Speed range over the run, m/s.
+    pub speed_min_mps: f64,
+    /// Speed range over the run, m/s.
+    pub speed_max_mps: f64,
+    /// Largest |wheel angle|, rad.
+    pub peak_wheel_angle_rad: f64,
+    /// Largest |lateral acceleration|, m/s².
+    pub peak_lateral_accel_mps2: f64,
+    /// Further metrics by name.
+    pub metrics: std::collections::BTreeMap<String, f64>,
+}

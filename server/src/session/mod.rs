@@ -1,0 +1,8 @@
+//! One run: plant + features + expert (+ guidance) + driver input, stepped
+//! tick by tick; its messages and the MCAP recorder.
+//!
+//! `step` is pure; recording and transport are done by the caller.
+
+pub mod messages;
+pub mod recorder;
+pub mod run;

@@ -1,0 +1,159 @@
+//! The MCAP recorder: JSON messages with JSON Schema, zstd-compressed chunks,
+//! a chunk flushed about once a second (every [`FLUSH_EVERY_TICKS`] ticks) so
+//! that a killed process loses at most that much.
+//!
+//! Log times come from the simulation's substep counter, never the wall
+//! clock, so the same run gives a byte-identical file. This type does the
+//! encoding only; the server puts it on its own writer thread.
+
+use std::collections::BTreeMap;
+use std::io::{Seek, Write};
+
+use schemars::JsonSchema;
+use serde::Serialize;
+
+use super::messages::{Event, MetaRecord, SummaryRecord, TickRecord, topics};
+use crate::sim::time::{SimTime, TICK_HZ};
+
+/// Ticks between chunk flushes: one second of driving.
+pub const FLUSH_EVERY_TICKS: u64 = TICK_HZ as u64;
+
+/// Library string written into the MCAP header (fixed: part of determinism).
+const LIBRARY: &str = concat!("drivecoach ", env!("CARGO_PKG_VERSION"));
+
+/// Why recording failed.
+#[derive(Debug, thiserror::Error)]
+pub enum RecordError {
+    /// The MCAP writer failed (I/O underneath).
+    #[error("mcap: {0}")]
+    Mcap(#[from] mcap::McapError),
+    /// A message could not be encoded.
+    #[error("encoding {topic}: {source}")]
+    Encode {
+        /// Topic of the message.
+        topic: &'static str,
+        /// The serde error.
+        source: serde_json::Error,
+    },
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Channels {
+    meta: u16,
+    tick: u16,
+    event: u16,
+    summary: u16,
+}
+
+/// Writes one run to MCAP.
+pub struct Recorder<W: Write + Seek> {
+    writer: mcap::Writer<W>,
+    channels: Channels,
+    sequence: u32,
+    ticks_since_flush: u64,
+    buffer: Vec<u8>,
+}
+
+fn schema_bytes<T: JsonSchema>() -> Result<Vec<u8>, RecordError> {
+    serde_json::to_vec(&schemars::schema_for!(T)).map_err(|source| RecordError::Encode {
+        topic: "schema",
+        source,
+    })
+}
+
+impl<W: Write + Seek> Recorder<W> {
+    /// Start a recording on `w` (channels and schemas are written up front).
+    pub fn new(w: W) -> Result<Self, RecordError> {
+        let options = mcap::WriteOptions::new()
+            .compression(Some(mcap::Compression::Zstd))
+            .library(LIBRARY)
+            .profile("")
+            // Chunks are cut by our once-a-second flush; this is only a ceiling.
+            .chunk_size(Some(4 * 1024 * 1024));
+        let mut writer = options.create(w)?;
+        let none = BTreeMap::new();
+        let mut add = |name: &str, topic: &str, schema: Vec<u8>| -> Result<u16, RecordError> {
+            let id = writer.add_schema(name, "jsonschema", &schema)?;
+            Ok(writer.add_channel(id, topic, "json", &none)?)
+        };
+        let channels = Channels {
+            meta: add(
+                "drivecoach.Meta",
+                topics::META,
+                schema_bytes::<MetaRecord>()?,
+            )?,
+            tick: add(
+                "drivecoach.Tick",
+                topics::TICK,
+                schema_bytes::<TickRecord>()?,
+            )?,
+            event: add("drivecoach.Event", topics::EVENT, schema_bytes::<Event>()?)?,
+            summary: add(
+                "drivecoach.Summary",
+                topics::SUMMARY,
+                schema_bytes::<SummaryRecord>()?,
+            )?,
+        };
+        Ok(Self {
+            writer,
+            channels,
+            sequence: 0,
+            ticks_since_flush: 0,
+            buffer: Vec::with_capacity(4096),
+        })
+    }
+
+    fn put<T: Serialize>(
+        &mut self,
+        channel: u16,
+        topic: &'static str,
+        time: SimTime,
+        msg: &T,
+    ) -> Result<(), RecordError> {
+        self.buffer.clear();
+        serde_json::to_writer(&mut self.buffer, msg)
+            .map_err(|source| RecordError::Encode { topic, source })?;
+        self.sequence = self.sequence.wrapping_add(1);
+        let header = mcap::records::MessageHeader {
+            channel_id: channel,
+            sequence: self.sequence,
+            log_time: time.nanos(),
+            publish_time: time.nanos(),
+        };
+        self.writer.write_to_known_channel(&header, &self.buffer)?;
+        Ok(())
+    }
+
+    /// The run's parameters; write first.
+    pub fn meta(&mut self, time: SimTime, meta: &MetaRecord) -> Result<(), RecordError> {
+        self.put(self.channels.meta, topics::META, time, meta)?;
+        self.writer.flush()?;
+        Ok(())
+    }
+
+    /// One tick; its events also go to the event channel.
+    pub fn tick(&mut self, time: SimTime, tick: &TickRecord) -> Result<(), RecordError> {
+        self.put(self.channels.tick, topics::TICK, time, tick)?;
+        for event in &tick.events {
+            self.put(self.channels.event, topics::EVENT, time, event)?;
+        }
+        self.ticks_since_flush += 1;
+        if self.ticks_since_flush >= FLUSH_EVERY_TICKS {
+            self.writer.flush()?;
+            self.ticks_since_flush = 0;
+        }
+        Ok(())
+    }
+
+    /// An event outside a tick (e.g. a control command between ticks).
+    pub fn event(&mut self, time: SimTime, event: &Event) -> Result<(), RecordError> {
+        self.put(self.channels.event, topics::EVENT, time, event)
+    }
+
+    /// The summary, then the MCAP summary section and footer.
+    pub fn finish(mut self, time: SimTime, summary: &SummaryRecord) -> Result<W, RecordError> {
+        self.put(self.channels.summary, topics::SUMMARY, time, summary)?;
+        self.writer.finish()?;
+        Ok(self.writer.into_inner())
+    }
+}
