@@ -25,7 +25,9 @@ fn tick(c: &mut Criterion) {
             let target = 0.6 * ((k % 90) as f64 / 90.0 * std::f64::consts::TAU).sin();
             let controls = Controls {
                 hand: Some(Hand::holding(target)),
-                longitudinal: Longitudinal::Speed { target_mps: 50.0 / 3.6 },
+                longitudinal: Longitudinal::Speed {
+                    target_mps: 50.0 / 3.6,
+                },
             };
             let features = run.observe();
             let events = run.advance(&controls, |_, _| 0.0);

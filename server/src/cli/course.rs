@@ -83,7 +83,7 @@ mod tests {
     fn check_returns_the_validation_error() {
         let dir = tempfile::tempdir().unwrap();
         let file = dir.path().join("bad.json");
-        let json = crate::sim::course::SLALOM_JSON.replacen("270.0", "10.0", 1);
+        let json = crate::sim::course::SLALOM_JSON.replacen("280.0", "10.0", 1);
         std::fs::write(&file, json).unwrap();
         let e = output(CourseCmd::Check { file }).unwrap_err();
         let text = format!("{e:#}");

@@ -172,97 +172,13 @@ impl Maneuver {
 mod tests {
     use super::*;
 
-    #[test]
-    #[ignore = "exploration"]
-    fn explore_drivers() {
+    /// Drive the default slalom at a constant speed with expert `d`.
+    fn drive_constant(d: usize, speed_mps: f64, seed: u64) -> (bool, u32, f64) {
         let course = Course::default_slalom().unwrap();
-        let plant = PlantParams::default();
-        for d in 0..4 {
-            let driver = styles::expert(d);
-            let mut ok = 0;
-            let mut rej = std::collections::BTreeMap::new();
-            let mut peak: f64 = 0.0;
-            for seed in 0..40 {
-                match simulate_maneuver(&course, &plant, &driver, seed) {
-                    Ok(m) => {
-                        ok += 1;
-                        peak = peak.max(m.summary.peak_lateral_accel_mps2);
-                        if m.summary.peak_lateral_accel_mps2 > 5.0 {
-                            let t = m
-                                .ticks
-                                .iter()
-                                .max_by(|a, b| {
-                                    a.car
-                                        .lateral_accel_mps2
-                                        .abs()
-                                        .total_cmp(&b.car.lateral_accel_mps2.abs())
-                                })
-                                .unwrap();
-                            println!(
-                                "  seed {seed} peak {:.2} at x {:.1} v {:.1} wheel {:.1} tick {}",
-                                t.car.lateral_accel_mps2,
-                                t.car.x_m,
-                                t.car.speed_mps,
-                                t.wheel.angle_rad.to_degrees(),
-                                t.tick
-                            );
-                        }
-                    }
-                    Err(r) => *rej.entry(format!("{r:?}")).or_insert(0) += 1,
-                }
-            }
-            println!(
-                "{}: ok {ok}/40, peak ay {peak:.2}, rejected {rej:?}",
-                driver.name
-            );
-        }
-    }
-
-    #[test]
-    #[ignore = "exploration"]
-    fn trace_seed() {
-        let course = Course::default_slalom().unwrap();
-        let seed: u64 = std::env::var("SEED")
-            .ok()
-            .and_then(|v| v.parse().ok())
-            .unwrap_or(22);
-        let d: usize = std::env::var("DRV")
-            .ok()
-            .and_then(|v| v.parse().ok())
-            .unwrap_or(0);
-        let m =
-            simulate_maneuver(&course, &PlantParams::default(), &styles::expert(d), seed).unwrap();
-        println!("{}", m.meta.parameters);
-        for t in m.ticks.iter().step_by(3) {
-            if t.car.x_m > 25.0 && t.car.x_m < 75.0 {
-                println!(
-                    "x {:6.1} y {:5.2} v {:5.2} hand {:6.1} exp {:6.1} wheel {:6.1} ay {:5.2} f {:?}",
-                    t.car.x_m,
-                    t.car.y_m,
-                    t.car.speed_mps,
-                    t.input.hand_angle_rad.unwrap().to_degrees(),
-                    t.expert_angle_rad.unwrap().to_degrees(),
-                    t.wheel.angle_rad.to_degrees(),
-                    t.car.lateral_accel_mps2,
-                    &t.features[..3]
-                );
-            }
-        }
-    }
-
-    #[test]
-    #[ignore = "exploration"]
-    fn trace_one() {
-        let course = Course::default_slalom().unwrap();
-        let plant = PlantParams::default();
-        let driver = styles::expert(0);
-        let mut human = HumanDriver::new(driver.clone(), 3);
-        let speed = std::env::var("V")
-            .ok()
-            .and_then(|v| v.parse().ok())
-            .unwrap_or(16.0);
-        let mut run = Run::new(course.clone(), plant.clone(), speed);
-        for _ in 0..(300.0 / speed * 30.0) as usize {
+        let mut human = HumanDriver::new(styles::expert(d), seed);
+        let mut run = Run::new(course, PlantParams::default(), speed_mps);
+        let mut peak: f64 = 0.0;
+        for _ in 0..(400.0 / speed_mps * 30.0) as usize {
             let state = *run.state();
             let features = run.observe();
             let obs = Observation {
@@ -274,27 +190,80 @@ mod tests {
             let hand = human.act(&obs);
             let controls = Controls {
                 hand: Some(hand),
-                longitudinal: Longitudinal::Speed { target_mps: speed },
+                longitudinal: Longitudinal::Speed {
+                    target_mps: speed_mps,
+                },
             };
-            let ev = run.advance(&controls, |_, _| 0.0);
-            if state.time.tick() % 6 == 0 || !ev.is_empty() {
-                let p = human.path().at(state.car.x_m);
-                println!(
-                    "x {:6.1} y {:5.2} path {:5.2} hand {:6.1} wheel {:6.1} ay {:5.2} al {:5.2} {:?}",
-                    state.car.x_m,
-                    state.car.y_m,
-                    p.y_m,
-                    hand.target_angle_rad.to_degrees(),
-                    state.wheel.angle_rad.to_degrees(),
-                    state.car.lateral_accel_mps2,
-                    state.torques.align_nm,
-                    ev
-                );
-            }
+            run.advance(&controls, |_, _| 0.0);
+            peak = peak.max(run.state().car.lateral_accel_mps2.abs());
             if run.finished() {
                 break;
             }
         }
-        println!("{:?}", human.path());
+        (
+            run.finished(),
+            run.stats().cones_hit + run.stats().sets_entered,
+            peak,
+        )
+    }
+
+    /// Issue 2: a 3.5 m lane change at 60 km/h by an expert stays under 5 m/s².
+    #[test]
+    fn experts_change_lanes_at_60_kmh_under_5_mps2() {
+        for d in 0..styles::EXPERT_COUNT {
+            for seed in 0..4 {
+                let (finished, hits, peak) = drive_constant(d, 60.0 / 3.6, seed);
+                assert!(
+                    finished && hits == 0,
+                    "driver {d} seed {seed}: finished {finished}, hits {hits}"
+                );
+                println!("driver {d} seed {seed}: peak lateral acceleration {peak:.2} m/s²");
+                assert!(
+                    peak < 5.0,
+                    "driver {d} seed {seed}: peak lateral acceleration {peak:.2} m/s²"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn a_draw_that_hits_is_rejected() {
+        let course = Course::default_slalom().unwrap();
+        let mut reckless = styles::expert(0);
+        reckless.clearance_m = -1.5; // aims for the cones
+        let r = simulate_maneuver(&course, &PlantParams::default(), &reckless, 3);
+        assert_eq!(r.err(), Some(Rejection::ConeHit));
+    }
+
+    #[test]
+    fn maneuvers_are_cone_free_with_speed_varying_in_band() {
+        let course = Course::default_slalom().unwrap();
+        for index in 0..8u64 {
+            let m = simulate_maneuver(
+                &course,
+                &PlantParams::default(),
+                &styles::expert(index as usize),
+                index,
+            )
+            .unwrap();
+            assert!(m.summary.completed && m.summary.cones_hit == 0 && m.summary.sets_entered == 0);
+            let lo = m
+                .ticks
+                .iter()
+                .map(|t| t.car.speed_mps)
+                .fold(f64::INFINITY, f64::min);
+            let hi = m.ticks.iter().map(|t| t.car.speed_mps).fold(0.0, f64::max);
+            assert!(
+                lo >= 15.0 / 3.6 - 1e-9 && hi <= 60.0 / 3.6 + 1e-9,
+                "speed {lo}..{hi}"
+            );
+            assert!(hi - lo > 1.0, "speed varies within the run");
+            // The label is the wheel's angle, not the command: they differ.
+            let differs = m
+                .ticks
+                .iter()
+                .any(|t| (t.wheel.angle_rad - t.input.hand_angle_rad.unwrap()).abs() > 1e-3);
+            assert!(differs);
+        }
     }
 }

@@ -151,12 +151,14 @@ impl HumanDriver {
     /// re-fitted to the current speed (a driver who sped up starts earlier).
     fn plan(&mut self, course: &Course, plant: &PlantParams, x_m: f64, speed_mps: f64) {
         let commit_x = x_m + self.commitment_m(speed_mps);
-        if self
+        // A re-fit may not move the start behind what the driver already
+        // looks at; a first plan may (the driver saw the course beforehand).
+        let refit = self
             .path
             .changes
             .last()
-            .is_some_and(|c| commit_x < c.x_start_m)
-        {
+            .is_some_and(|c| commit_x < c.x_start_m);
+        if refit {
             self.path.changes.pop();
         }
         let v = &plant.vehicle;
@@ -181,7 +183,11 @@ impl HumanDriver {
         let x_end =
             set.x_start_m - v.front_bumper_ahead_m() - course.cone_radius_m - self.params.lead_m;
         let slowness = (1.0 - speed_mps / MAX_TRIAL_SPEED_MPS).clamp(0.0, 1.0);
-        let earliest = window_start.max(commit_x.min(x_end - 1.0));
+        let earliest = if refit {
+            window_start.max(commit_x.min(x_end - 1.0))
+        } else {
+            window_start
+        };
         let start = (window_start + self.params.start_delay_m * slowness).max(earliest);
         let length = (x_end - start).max(1.0);
         self.path.changes.push(LaneChange {

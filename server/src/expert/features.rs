@@ -240,8 +240,8 @@ mod tests {
     }
 
     /// Slalom sets (by hand from courses/slalom.json): set 1 x 60–80 pass left
-    /// (edge y 1.75), set 2 x 130–150 pass right (edge 1.75), set 3 x 200–220
-    /// pass left (edge 1.75), finish 270.
+    /// (edge y 1.75), set 2 x 135–155 pass right (edge 1.75), set 3 x 210–230
+    /// pass left (edge 1.75), finish 280.
     #[test]
     fn switching_rule_on_the_default_slalom() {
         let c = course();
@@ -253,10 +253,10 @@ mod tests {
             (59.5, 0.5, 1.0, 1.25, 1.0 / 1.5),
             (60.0, 3.5, 3.0, -1.75, 1.0 / 21.0),
             (79.0, 3.5, 3.0, -1.75, 1.0 / 2.0),
-            (80.0, 3.0, 2.0, -1.25, 1.0 / 51.0),
-            (140.0, 0.0, 3.0, 1.75, 1.0 / 11.0),
-            (230.0, 3.5, 3.0, -1.75, 1.0 / 41.0),
-            (275.0, 3.5, 3.0, -1.75, 1.0),
+            (80.0, 3.0, 2.0, -1.25, 1.0 / 56.0),
+            (145.0, 0.0, 3.0, 1.75, 1.0 / 11.0),
+            (240.0, 3.5, 3.0, -1.75, 1.0 / 41.0),
+            (285.0, 3.5, 3.0, -1.75, 1.0),
         ];
         for (hx, hy, flag, f2, f3) in cases {
             let mut fx = FeatureExtractor::new();

@@ -959,7 +959,7 @@ mod tests {
             }
             e => panic!("{e:?}"),
         }
-        let missing = SLALOM_JSON.replacen("\"finish_x_m\": 270.0,", "", 1);
+        let missing = SLALOM_JSON.replacen("\"finish_x_m\": 280.0,", "", 1);
         let e = Course::from_json_str(&missing).unwrap_err();
         assert!(e.to_string().contains("missing field `finish_x_m`"), "{e}");
         let nested_unknown = SLALOM_JSON.replacen("\"pass\": \"left\"", "\"pass\": \"up\"", 1);
@@ -973,12 +973,12 @@ mod tests {
             e => panic!("{e:?}"),
         }
         // serde_json refuses NaN literals and out-of-range numbers itself.
-        let nan = SLALOM_JSON.replacen("270.0", "NaN", 1);
+        let nan = SLALOM_JSON.replacen("280.0", "NaN", 1);
         assert!(matches!(
             Course::from_json_str(&nan),
             Err(CourseError::Json { .. })
         ));
-        let huge = SLALOM_JSON.replacen("270.0", "1e999", 1);
+        let huge = SLALOM_JSON.replacen("280.0", "1e999", 1);
         assert!(matches!(
             Course::from_json_str(&huge),
             Err(CourseError::Json { .. })
@@ -989,7 +989,7 @@ mod tests {
     fn load_names_the_file() {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("bad.json");
-        std::fs::write(&path, SLALOM_JSON.replacen("270.0", "200.0", 1)).unwrap();
+        std::fs::write(&path, SLALOM_JSON.replacen("280.0", "200.0", 1)).unwrap();
         let e = Course::load(&path).unwrap_err();
         let text = e.to_string();
         assert!(
@@ -1045,13 +1045,13 @@ mod tests {
     #[test]
     fn empty_ranges_are_refused() {
         let mut c = slalom();
-        c.cone_sets[1].x_end_m = 130.0; // == x_start_m
+        c.cone_sets[1].x_end_m = 135.0; // == x_start_m
         c.cone_sets[0].y_max_m = -2.0; // < y_min_m
         c.road.y_max_m = c.road.y_min_m;
         c.road.x_end_m = -30.0;
         assert!(matches!(
             problem_at(&c, "cone_sets[1].x_end_m"),
-            Problem::NotGreater { bound: 130.0, .. }
+            Problem::NotGreater { bound: 135.0, .. }
         ));
         assert!(matches!(
             problem_at(&c, "cone_sets[0].y_max_m"),
@@ -1086,14 +1086,14 @@ mod tests {
         problem_at(&c, "cone_sets[1].x_start_m");
         c.cone_sets[1].x_start_m = 80.5;
         assert!(c.issues().is_empty(), "{:?}", c.issues());
-        // Out of order: [60–80, 200–220, 130–150].
+        // Out of order: [60–80, 210–230, 135–155].
         let mut c = slalom();
         c.cone_sets.swap(1, 2);
         assert!(matches!(
             problem_at(&c, "cone_sets[2].x_start_m"),
             Problem::Overlap {
                 previous: 1,
-                previous_end_m: 220.0,
+                previous_end_m: 230.0,
                 ..
             }
         ));
@@ -1111,7 +1111,7 @@ mod tests {
                 max_m: 6.0 - 0.15
             }
         );
-        c.cone_sets[2].x_end_m = 295.0;
+        c.cone_sets[2].x_end_m = 305.0;
         problem_at(&c, "cone_sets[2].x_end_m");
         let mut c = slalom();
         c.boundary_cones.push(ConeRow {
@@ -1168,15 +1168,15 @@ mod tests {
     #[test]
     fn finish_must_follow_the_last_set_on_the_road() {
         let mut c = slalom();
-        c.finish_x_m = 215.0;
+        c.finish_x_m = 225.0;
         assert!(matches!(
             problem_at(&c, "finish_x_m"),
-            Problem::NotGreater { bound: 220.0, .. }
+            Problem::NotGreater { bound: 230.0, .. }
         ));
-        c.finish_x_m = 300.0;
+        c.finish_x_m = 310.0;
         assert!(matches!(
             problem_at(&c, "finish_x_m"),
-            Problem::OutsideRoad { max_m: 290.0, .. }
+            Problem::OutsideRoad { max_m: 300.0, .. }
         ));
     }
 
@@ -1240,7 +1240,7 @@ mod tests {
         assert!(text.starts_with("invalid course (2 problems): "), "{text}");
         assert!(text.contains("start.y_m: must lie on the road"), "{text}");
         assert!(
-            text.contains("finish_x_m: must be greater than cone_sets[2].x_end_m = 220"),
+            text.contains("finish_x_m: must be greater than cone_sets[2].x_end_m = 230"),
             "{text}"
         );
     }
