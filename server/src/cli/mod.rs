@@ -3,6 +3,7 @@
 
 mod course;
 mod dataset;
+mod eval_model;
 
 use std::process::ExitCode;
 
@@ -26,6 +27,8 @@ pub enum Command {
     Course(course::CourseCmd),
     /// Generate the synthetic expert dataset (recordings + manifest).
     Dataset(dataset::DatasetArgs),
+    /// MSE and R² of an ONNX expert on a dataset's train and test splits (through tract).
+    EvalModel(eval_model::EvalArgs),
 }
 
 /// Parse the command line and run; errors are printed with their causes.
@@ -34,6 +37,7 @@ pub fn main() -> ExitCode {
     let result = match cli.command {
         Command::Course(cmd) => course::run(cmd),
         Command::Dataset(args) => dataset::run(args),
+        Command::EvalModel(args) => eval_model::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -5,6 +5,7 @@
 //! (`driver`, `path`, `styles`) and the CNN expert run with tract (`cnn`).
 //! Must not do I/O beyond loading a model file, nor know about sessions.
 
+pub mod cnn;
 pub mod driver;
 pub mod features;
 pub mod path;

@@ -4,5 +4,6 @@
 //! `step` is pure; recording and transport are done by the caller.
 
 pub mod messages;
+pub mod reader;
 pub mod recorder;
 pub mod run;

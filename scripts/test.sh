@@ -1,0 +1,26 @@
+#!/usr/bin/env bash
+# The test command of README.md: sets up what the tests need (Python venv)
+# and runs every default suite. Slow suites (long benchmarks, soak, load)
+# are separate: see README, "Benchmarks".
+set -euo pipefail
+cd "$(dirname "${BASH_SOURCE[0]}")/.."
+
+if [ ! -x .venv/bin/python ]; then
+  python3 -m venv .venv
+fi
+.venv/bin/pip install -q --disable-pip-version-check -r models/train/requirements.txt
+
+echo "== format and lints"
+cargo fmt --all -- --check
+cargo clippy --release --all-targets -- -D warnings
+
+echo "== Rust tests"
+cargo build --release
+cargo test --release
+
+echo "== black-box tests against the binary (Python mcap reader, onnxruntime)"
+export DRIVECOACH_BIN="$PWD/target/release/drivecoach"
+.venv/bin/python -m pytest -q tests/python
+
+echo "== training pipeline tests"
+(cd models/train && ../../.venv/bin/python -m pytest -q tests)
