@@ -8,5 +8,6 @@
 pub mod cli;
 pub mod dataset;
 pub mod expert;
+pub mod guidance;
 pub mod session;
 pub mod sim;

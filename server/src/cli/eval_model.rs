@@ -73,14 +73,19 @@ fn metrics(pairs: &[(f64, f64)]) -> SplitMetrics {
     let mean = pairs.iter().map(|p| p.0).sum::<f64>() / n;
     let sse: f64 = pairs.iter().map(|(y, p)| (y - p) * (y - p)).sum();
     let sst: f64 = pairs.iter().map(|(y, _)| (y - mean) * (y - mean)).sum();
-    SplitMetrics { samples: pairs.len(), mse_rad2: sse / n, r2: if sst > 0.0 { 1.0 - sse / sst } else { 0.0 } }
+    SplitMetrics {
+        samples: pairs.len(),
+        mse_rad2: sse / n,
+        r2: if sst > 0.0 { 1.0 - sse / sst } else { 0.0 },
+    }
 }
 
 /// Evaluate `model` on the dataset in `data`.
 pub fn evaluate(data: &std::path::Path, model: &std::path::Path) -> anyhow::Result<Evaluation> {
     let manifest_path = data.join("manifest.json");
     let manifest: Manifest = serde_json::from_slice(
-        &std::fs::read(&manifest_path).with_context(|| format!("reading {}", manifest_path.display()))?,
+        &std::fs::read(&manifest_path)
+            .with_context(|| format!("reading {}", manifest_path.display()))?,
     )
     .with_context(|| format!("parsing {}", manifest_path.display()))?;
     let model = CnnModel::load_with_batch(model, EVAL_BATCH)?;
@@ -88,11 +93,23 @@ pub fn evaluate(data: &std::path::Path, model: &std::path::Path) -> anyhow::Resu
     let (mut train, mut test) = (Vec::new(), Vec::new());
     for m in &manifest.maneuvers {
         let samples: Vec<Sample> = read_ticks(&data.join(&m.file))?;
-        let matrices: Vec<_> = samples.iter().map(|s| feature_matrix(&s.features)).collect();
-        let out = if m.split == Split::Train { &mut train } else { &mut test };
+        let matrices: Vec<_> = samples
+            .iter()
+            .map(|s| feature_matrix(&s.features))
+            .collect();
+        let out = if m.split == Split::Train {
+            &mut train
+        } else {
+            &mut test
+        };
         for (chunk, mats) in samples.chunks(EVAL_BATCH).zip(matrices.chunks(EVAL_BATCH)) {
             let predictions = runner.infer_batch(mats)?;
-            out.extend(chunk.iter().zip(predictions).map(|(s, p)| (s.wheel.angle_rad, p)));
+            out.extend(
+                chunk
+                    .iter()
+                    .zip(predictions)
+                    .map(|(s, p)| (s.wheel.angle_rad, p)),
+            );
         }
     }
     let (train, test) = (metrics(&train), metrics(&test));
@@ -113,8 +130,14 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
         println!("{}", serde_json::to_string_pretty(&e)?);
     } else {
         println!("split   samples   MSE (rad²)   R²");
-        println!("train  {:>8}   {:.3e}   {:.4}", e.train.samples, e.train.mse_rad2, e.train.r2);
-        println!("test   {:>8}   {:.3e}   {:.4}", e.test.samples, e.test.mse_rad2, e.test.r2);
+        println!(
+            "train  {:>8}   {:.3e}   {:.4}",
+            e.train.samples, e.train.mse_rad2, e.train.r2
+        );
+        println!(
+            "test   {:>8}   {:.3e}   {:.4}",
+            e.test.samples, e.test.mse_rad2, e.test.r2
+        );
     }
     Ok(())
 }

@@ -4,6 +4,7 @@
 mod course;
 mod dataset;
 mod eval_model;
+mod run;
 
 use std::process::ExitCode;
 
@@ -29,6 +30,8 @@ pub enum Command {
     Dataset(dataset::DatasetArgs),
     /// MSE and R² of an ONNX expert on a dataset's train and test splits (through tract).
     EvalModel(eval_model::EvalArgs),
+    /// Automated trials faster than real time (autopilot, simulated trainee, demo).
+    Run(run::RunArgs),
 }
 
 /// Parse the command line and run; errors are printed with their causes.
@@ -38,6 +41,7 @@ pub fn main() -> ExitCode {
         Command::Course(cmd) => course::run(cmd),
         Command::Dataset(args) => dataset::run(args),
         Command::EvalModel(args) => eval_model::run(args),
+        Command::Run(args) => run::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -290,3 +290,27 @@ pub fn generate(
     fs::write(&path, json).map_err(|source| DatasetError::Io { path, source })?;
     Ok(manifest)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn test_split_is_73_of_573_whole_maneuvers_and_seeded() {
+        let test = test_indices(PAPER_MANEUVERS, 1);
+        assert_eq!(test.len(), PAPER_TEST_MANEUVERS);
+        assert!(test.windows(2).all(|w| w[0] < w[1]), "distinct, sorted");
+        assert!(test.iter().all(|&i| i < PAPER_MANEUVERS));
+        assert_eq!(test, test_indices(PAPER_MANEUVERS, 1));
+        assert_ne!(test, test_indices(PAPER_MANEUVERS, 2));
+        assert_eq!(test_indices(16, 5).len(), 2, "round(16·73/573)");
+    }
+
+    #[test]
+    fn seeds_are_decorrelated() {
+        let a = mix_seed(1, 0);
+        let b = mix_seed(1, 1);
+        assert_ne!(a, b);
+        assert!((a ^ b).count_ones() > 16);
+    }
+}

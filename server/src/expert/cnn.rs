@@ -17,7 +17,8 @@ use std::sync::Arc;
 use tract_onnx::prelude::*;
 
 use super::features::{
-    FEATURE_COUNT, FEATURE_NAMES, FEATURE_UNITS, FeatureMatrix, MATRIX_ROWS, PERMUTATIONS, feature_matrix,
+    FEATURE_COUNT, FEATURE_NAMES, FEATURE_UNITS, FeatureMatrix, MATRIX_ROWS, PERMUTATIONS,
+    feature_matrix,
 };
 use super::{Expert, ExpertError, Observation};
 
@@ -46,7 +47,9 @@ pub enum ModelError {
         key: &'static str,
     },
     /// A metadata value is not what the server computes.
-    #[error("model metadata `{field}` differs from what the server computes: server has {expected}, model has {found}")]
+    #[error(
+        "model metadata `{field}` differs from what the server computes: server has {expected}, model has {found}"
+    )]
     Mismatch {
         /// The key.
         field: &'static str,
@@ -66,12 +69,17 @@ pub struct ModelMetadata {
 
 impl ModelMetadata {
     fn get(&self, key: &'static str) -> Result<&str, ModelError> {
-        self.props.get(key).map(String::as_str).ok_or(ModelError::MissingMetadata { key })
+        self.props
+            .get(key)
+            .map(String::as_str)
+            .ok_or(ModelError::MissingMetadata { key })
     }
 
     /// A structured (JSON) metadata value, if present and parseable.
     pub fn json(&self, key: &str) -> Option<serde_json::Value> {
-        self.props.get(key).and_then(|v| serde_json::from_str(v).ok())
+        self.props
+            .get(key)
+            .and_then(|v| serde_json::from_str(v).ok())
     }
 
     /// Check the model describes the features the server computes.
@@ -88,10 +96,18 @@ impl ModelMetadata {
 }
 
 fn mismatch(field: &'static str, expected: impl ToString, found: impl ToString) -> ModelError {
-    ModelError::Mismatch { field, expected: expected.to_string(), found: found.to_string() }
+    ModelError::Mismatch {
+        field,
+        expected: expected.to_string(),
+        found: found.to_string(),
+    }
 }
 
-fn compare_json<T: serde::Serialize>(field: &'static str, ours: &T, theirs: &str) -> Result<(), ModelError> {
+fn compare_json<T: serde::Serialize>(
+    field: &'static str,
+    ours: &T,
+    theirs: &str,
+) -> Result<(), ModelError> {
     let ours = serde_json::to_value(ours).unwrap_or_default();
     match serde_json::from_str::<serde_json::Value>(theirs) {
         Ok(v) if v == ours => Ok(()),
@@ -109,7 +125,10 @@ pub struct CnnModel {
 }
 
 fn load_error(path: &Path, e: impl std::fmt::Display) -> ModelError {
-    ModelError::Load { path: path.to_owned(), reason: format!("{e:#}") }
+    ModelError::Load {
+        path: path.to_owned(),
+        reason: format!("{e:#}"),
+    }
 }
 
 impl CnnModel {
@@ -122,9 +141,15 @@ impl CnnModel {
     pub fn load_with_batch(path: impl AsRef<Path>, batch: usize) -> Result<Arc<Self>, ModelError> {
         let path = path.as_ref();
         let onnx = tract_onnx::onnx();
-        let proto = onnx.proto_model_for_path(path).map_err(|e| load_error(path, e))?;
+        let proto = onnx
+            .proto_model_for_path(path)
+            .map_err(|e| load_error(path, e))?;
         let metadata = ModelMetadata {
-            props: proto.metadata_props.iter().map(|p| (p.key.clone(), p.value.clone())).collect(),
+            props: proto
+                .metadata_props
+                .iter()
+                .map(|p| (p.key.clone(), p.value.clone()))
+                .collect(),
         };
         metadata.check()?;
         let batch = batch.max(1);
@@ -136,7 +161,12 @@ impl CnnModel {
                     .into_runnable()
             })
             .map_err(|e| load_error(path, e))?;
-        Ok(Arc::new(Self { plan, batch, metadata, path: path.to_owned() }))
+        Ok(Arc::new(Self {
+            plan,
+            batch,
+            metadata,
+            path: path.to_owned(),
+        }))
     }
 
     /// The model's metadata.
@@ -156,8 +186,15 @@ impl CnnModel {
 
     /// A per-session runner sharing this plan.
     pub fn runner(self: &Arc<Self>) -> Result<CnnRunner, ExpertError> {
-        let state = self.plan.spawn().map_err(|e| ExpertError::Inference(format!("{e:#}")))?;
-        Ok(CnnRunner { model: Arc::clone(self), state, input: vec![0.0; self.batch * MATRIX_ROWS * FEATURE_COUNT] })
+        let state = self
+            .plan
+            .spawn()
+            .map_err(|e| ExpertError::Inference(format!("{e:#}")))?;
+        Ok(CnnRunner {
+            model: Arc::clone(self),
+            state,
+            input: vec![0.0; self.batch * MATRIX_ROWS * FEATURE_COUNT],
+        })
     }
 }
 
@@ -175,15 +212,22 @@ impl CnnRunner {
         let batch = self.model.batch;
         let n = matrices.len().min(batch);
         self.input.fill(0.0);
-        for (m, chunk) in matrices.iter().take(n).zip(self.input.chunks_mut(MATRIX_ROWS * FEATURE_COUNT)) {
+        for (m, chunk) in matrices
+            .iter()
+            .take(n)
+            .zip(self.input.chunks_mut(MATRIX_ROWS * FEATURE_COUNT))
+        {
             for (cell, v) in chunk.iter_mut().zip(m.iter().flatten()) {
                 *cell = *v as f32;
             }
         }
         let err = |e: TractError| ExpertError::Inference(format!("{e:#}"));
-        let tensor = Tensor::from_shape(&[batch, 1, MATRIX_ROWS, FEATURE_COUNT], &self.input).map_err(err)?;
+        let tensor = Tensor::from_shape(&[batch, 1, MATRIX_ROWS, FEATURE_COUNT], &self.input)
+            .map_err(err)?;
         let out = self.state.run(tvec!(tensor.into())).map_err(err)?;
-        let first = out.first().ok_or_else(|| ExpertError::Inference("model produced no output".into()))?;
+        let first = out
+            .first()
+            .ok_or_else(|| ExpertError::Inference("model produced no output".into()))?;
         let plain = first.try_as_plain_ram().map_err(err)?;
         let view = plain.as_slice::<f32>().map_err(err)?;
         Ok(view.iter().take(n).map(|&v| f64::from(v)).collect())
@@ -192,8 +236,15 @@ impl CnnRunner {
     /// Infer one matrix.
     pub fn infer(&mut self, matrix: &FeatureMatrix) -> Result<f64, ExpertError> {
         let out = self.infer_batch(std::slice::from_ref(matrix))?;
-        let angle = out.first().copied().ok_or_else(|| ExpertError::Inference("empty output".into()))?;
-        if angle.is_finite() { Ok(angle) } else { Err(ExpertError::NonFinite(angle)) }
+        let angle = out
+            .first()
+            .copied()
+            .ok_or_else(|| ExpertError::Inference("empty output".into()))?;
+        if angle.is_finite() {
+            Ok(angle)
+        } else {
+            Err(ExpertError::NonFinite(angle))
+        }
     }
 }
 
@@ -206,7 +257,9 @@ pub struct CnnExpert {
 impl CnnExpert {
     /// An expert for one session.
     pub fn new(model: &Arc<CnnModel>) -> Result<Self, ExpertError> {
-        Ok(Self { runner: model.runner()? })
+        Ok(Self {
+            runner: model.runner()?,
+        })
     }
 }
 

@@ -15,7 +15,7 @@
 //!
 //! So authority falls while the error stays small and comes back when it
 //! grows, never faster than the rate limits: help is withdrawn over ≥ 8 s and
-//! returns within 1.6 s. It starts at a_max with m = e_high² ("needs help
+//! returns within 1.6 s (0.2 → 1). It starts at a_max with m = e_high² ("needs help
 //! until shown otherwise"). Errors are clamped to ±`ERROR_CLAMP_RAD` before
 //! squaring so a corrupt angle cannot overflow the average. Pure: the caller
 //! decides when a sample is valid.
@@ -140,19 +140,21 @@ mod tests {
         assert_eq!(at(90.0), 1.0);
     }
 
-    /// Zero error from the start: m = e_high²·exp(−t/T), so r = 12°·e^{−t/4}
-    /// reaches 3° only after 4·ln 4 = 5.5 s, but a* falls below 1 − 0.1·t
-    /// at once (at 2 s: r = 7.28°, a* = 0.57 < 0.8), so the fall-rate limit
-    /// binds: a(t) = 1 − 0.1·t until it meets a_min = 0.2 at t = 8 s.
+    /// Zero error from the start: m = e_high²·exp(−t/T), so r = 12°·e^{−t/4}.
+    /// Near r = e_high the smoothstep is flat (a* ≈ 1 − 0.27·t²), so for the
+    /// first ~0.19 s a follows a* down; after that a* falls faster than the
+    /// limit (at 2 s: r = 7.28°, a* = 0.57; at 4 s: r = 4.41°, a* = 0.25)
+    /// and a falls at exactly 0.1/s until it meets a_min = 0.2 (~8.1 s).
     #[test]
     fn authority_falls_at_the_rate_limit_while_error_is_small() {
         let mut a = fading();
         assert_eq!(a.value(), 1.0);
         run(&mut a, 0.0, 2.0);
-        assert!((a.value() - 0.8).abs() < 1e-9, "{}", a.value());
+        let at_2 = a.value();
+        assert!((0.8..0.82).contains(&at_2), "{at_2}");
         assert!((a.rms_error_rad().to_degrees() - 12.0 * (-0.5f64).exp()).abs() < 1e-9);
         run(&mut a, 0.0, 2.0);
-        assert!((a.value() - 0.6).abs() < 1e-9, "{}", a.value());
+        assert!((a.value() - (at_2 - 0.2)).abs() < 1e-9, "{}", a.value());
         run(&mut a, 0.0, 6.0);
         assert_eq!(a.value(), 0.2);
         // r after 10 s: 12°·e^{−2.5} = 0.985°.

@@ -132,16 +132,18 @@ impl Default for GainSchedule {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(default, deny_unknown_fields)]
 pub struct ReferenceFilterParams {
-    /// Natural frequency of the critically damped filter, rad/s (default 30:
-    /// a 30 Hz staircase is smoothed to a C¹ curve, 2% settling after a step
-    /// in 0.19 s, low-frequency lag 2/ω = 67 ms).
+    /// Natural frequency of the critically damped filter, rad/s (default 20:
+    /// the fastest that keeps a 30° step free of overshoot once the 3 N·m
+    /// limit saturates the servo; 2 % settling of the filter itself after a
+    /// step in 0.29 s; low-frequency lag 2/ω = 100 ms, plus half a tick for
+    /// the input ramp).
     pub bandwidth_radps: f64,
 }
 
 impl Default for ReferenceFilterParams {
     fn default() -> Self {
         Self {
-            bandwidth_radps: 30.0,
+            bandwidth_radps: 20.0,
         }
     }
 }

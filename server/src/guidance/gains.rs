@@ -121,8 +121,7 @@ mod tests {
         // K_us = 1500/2.7·(1.5/1e5 − 1.2/1.1e5) = 2.2727e-3 rad/(m/s²).
         let v = kmh(60.0);
         let kus = 1500.0 / 2.7 * (1.5 / 1e5 - 1.2 / 1.1e5);
-        let expected =
-            0.15 * 0.045 / 256.0 * (1500.0 * 1.5 / 2.7) * v * v / (2.7 + kus * v * v);
+        let expected = 0.15 * 0.045 / 256.0 * (1500.0 * 1.5 / 2.7) * v * v / (2.7 + kus * v * v);
         let got = align_stiffness_nm_per_rad(&p, v);
         assert!((got - expected).abs() < 1e-12, "{got} vs {expected}");
         assert!((got - 1.83).abs() < 0.01, "{got}");

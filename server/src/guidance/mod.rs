@@ -9,8 +9,10 @@
 //! 2. a target older than `target_stale_after_ticks`, or a `stale()` call
 //!    not yet followed by `resume()` ⇒ ramp to zero within
 //!    `Envelope::release_time_bound_s` (0.1 s by default);
-//! 3. the 30 Hz target θd (clamped to the lock) is smoothed into θr, θ̇r
-//!    (`reference`), started bumplessly from the wheel's own state;
+//! 3. the 30 Hz target θd (clamped to the lock) is ramped linearly over
+//!    the tick it belongs to, and the ramp drives a critically damped
+//!    second-order filter (`reference`) giving θr, θ̇r; both start
+//!    bumplessly from the wheel's own state when guidance engages;
 //! 4. the error e = θr − θ updates the authority a (`authority`);
 //! 5. gains come from speed, wheel and hand (`gains`), and the law is
 //!    τ = a·(P·(θr − θ) + D·(θ̇r − θ̇) + f·τ̂_align).
@@ -18,8 +20,9 @@
 //!    positive gains pull θ towards θd. τ̂_align = the plant's own aligning
 //!    torque from the front lateral force in the state, fed forward
 //!    (fraction f, default 1) because it is a measured, speed-dependent
-//!    disturbance that would otherwise cost 0.96 N·m ÷ P = 1.4° of error in
-//!    a 30° hold at 60 km/h, and the servo would feel softer at speed;
+//!    disturbance that would otherwise hold the wheel off target by τ_align/P
+//!    (measured: see the feed-forward report test) and make the servo feel
+//!    softer at speed;
 //! 6. the envelope (`envelope`) makes the output finite, ≤ τ_max, slew-limited.
 //!
 //! Pure: no clock (time is the substep count), no I/O, no allocation per call.
@@ -42,8 +45,8 @@ use crate::sim::wheel::Hand;
 
 pub use authority::Authority;
 pub use config::{
-    AuthorityMode, EnvelopeParams, FadingParams, GainSchedule, GuidanceConfig,
-    GuidanceConfigError, ReferenceFilterParams,
+    AuthorityMode, EnvelopeParams, FadingParams, GainSchedule, GuidanceConfig, GuidanceConfigError,
+    ReferenceFilterParams,
 };
 pub use envelope::{Command, Envelope};
 pub use gains::EffectiveGains;
@@ -89,8 +92,28 @@ enum Target {
     Missing,
     /// The last target was not finite.
     Invalid,
-    /// A usable angle, rad, clamped to the lock.
-    Angle(f64),
+    /// A usable angle, rad, clamped to the lock, approached by a ramp.
+    Angle(Ramp),
+}
+
+/// The reference filter's input: a linear ramp over one tick from where the
+/// input was when the target arrived to the new target, so the filter's
+/// acceleration is continuous too and the D term has no slope steps at 30 Hz.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Ramp {
+    /// Start of the ramp, rad; `None` until the reference exists (then it is
+    /// the reference's own angle: engaging ramps from the wheel).
+    from: Option<f64>,
+    /// The target, rad.
+    to: f64,
+}
+
+impl Ramp {
+    /// The input `substeps` into the ramp.
+    fn at(&self, from: f64, substeps: u64) -> f64 {
+        let fraction = (substeps as f64 / f64::from(SUBSTEPS_PER_TICK)).min(1.0);
+        from + (self.to - from) * fraction
+    }
 }
 
 /// The guidance servo of one run.
@@ -156,10 +179,19 @@ impl Guidance {
             return;
         }
         self.last_target_tick = Some(tick);
+        let from = match self.target {
+            Target::Angle(ramp) if self.reference.is_some() => ramp
+                .from
+                .map(|from| ramp.at(from, self.substeps_since_target)),
+            _ => None,
+        };
         self.substeps_since_target = 0;
         if theta_d_rad.is_finite() {
             let lock = self.plant.wheel.lock_rad;
-            self.target = Target::Angle(theta_d_rad.clamp(-lock, lock));
+            self.target = Target::Angle(Ramp {
+                from,
+                to: theta_d_rad.clamp(-lock, lock),
+            });
         } else {
             self.stats.nonfinite_inputs += 1;
             self.target = Target::Invalid;
@@ -242,7 +274,11 @@ impl Guidance {
             self.stats.stale_substeps += 1;
         }
         if !matches!(command, Command::Drive(_)) {
+            // Disengaged: the next engagement starts again from the wheel.
             self.reference = None;
+            if let Target::Angle(ramp) = &mut self.target {
+                ramp.from = None;
+            }
             self.gains = EffectiveGains::default();
         }
         self.envelope.apply(command)
@@ -268,13 +304,13 @@ impl Guidance {
             self.stats.nonfinite_inputs += 1;
             return Command::Fault;
         }
-        let theta_d = match self.target {
+        let ramp = match self.target {
             Target::Missing => return Command::Release,
             Target::Invalid => return Command::Fault,
-            Target::Angle(a) => a,
+            Target::Angle(ramp) => ramp,
         };
-        let stale_after = u64::from(self.config.envelope.target_stale_after_ticks)
-            * u64::from(SUBSTEPS_PER_TICK);
+        let stale_after =
+            u64::from(self.config.envelope.target_stale_after_ticks) * u64::from(SUBSTEPS_PER_TICK);
         if self.stale_latched || self.substeps_since_target > stale_after {
             return Command::Release;
         }
@@ -287,11 +323,17 @@ impl Guidance {
                     .clamp(-START_RATE_CLAMP_RADPS, START_RATE_CLAMP_RADPS),
             )
         });
+        let from = ramp.from.unwrap_or(r.angle_rad);
+        self.target = Target::Angle(Ramp {
+            from: Some(from),
+            ..ramp
+        });
+        let input_rad = ramp.at(from, self.substeps_since_target);
         let error_rad = r.angle_rad - w.angle_rad;
         let error_rate_radps = r.rate_radps - w.rate_radps;
         if let Some(next) = self.reference.as_mut() {
             next.step(
-                theta_d,
+                input_rad,
                 self.config.reference.bandwidth_radps,
                 SUBSTEP_DT_S,
             );

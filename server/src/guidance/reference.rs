@@ -81,6 +81,9 @@ mod tests {
             }
         }
         // |Δθ̇r| per substep ≤ ω²·|x|·dt + … : no jump at the tick edges.
-        assert!(worst_jump < 30.0 * 30.0 * 1.0 * SUBSTEP_DT_S * 1.01, "{worst_jump}");
+        assert!(
+            worst_jump < 30.0 * 30.0 * 1.0 * SUBSTEP_DT_S * 1.01,
+            "{worst_jump}"
+        );
     }
 }

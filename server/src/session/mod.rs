@@ -3,7 +3,10 @@
 //!
 //! `step` is pure; recording and transport are done by the caller.
 
+pub mod live;
 pub mod messages;
+pub mod metrics;
 pub mod reader;
 pub mod recorder;
 pub mod run;
+pub mod trial;

@@ -44,8 +44,14 @@ pub enum ReadError {
 /// Every message on `topic` of the recording at `path`, decoded as `T` (a
 /// type may name just the fields it needs).
 pub fn read_topic<T: DeserializeOwned>(path: &Path, topic: &str) -> Result<Vec<T>, ReadError> {
-    let bytes = std::fs::read(path).map_err(|source| ReadError::Io { path: path.to_owned(), source })?;
-    let mcap_err = |source| ReadError::Mcap { path: path.to_owned(), source };
+    let bytes = std::fs::read(path).map_err(|source| ReadError::Io {
+        path: path.to_owned(),
+        source,
+    })?;
+    let mcap_err = |source| ReadError::Mcap {
+        path: path.to_owned(),
+        source,
+    };
     let mut out = Vec::new();
     for message in mcap::MessageStream::new(&bytes).map_err(mcap_err)? {
         let message = message.map_err(mcap_err)?;
