@@ -8,7 +8,7 @@
 //! | d2 | brisk, late | septic | 14 m | 2.0 m | 0.75 m | 0.90 s | 0.12 s | 0.07 s | 0.08 s | 0.6° |
 //! | d3 | cautious, early | quintic | 0 m | 7.0 m | 1.00 m | 1.25 s | 0.17 s | 0.13 s | 0.12 s | 0.3° |
 //! | d4 | sporty, tight | septic | 10 m | 3.0 m | 0.70 m | 1.00 s | 0.15 s | 0.10 s | 0.11 s | 0.5° |
-//! | novice | hesitant | quintic | 20 m | 0.5 m | 0.60 m | 0.55 s | 0.35 s | 0.30 s | 0.20 s | 1.5° |
+//! | novice | hesitant | quintic | 20 m | 0.5 m | 0.40 m | 0.90 s | 0.25 s | 0.20 s | 0.15 s | 1.5° |
 //!
 //! Paths are spatial: a lane change runs from where the course first allows
 //! it (behind the previous set) to `lead` before the next set, started later
@@ -128,11 +128,11 @@ pub fn novice() -> DriverParams {
             Polynomial::Quintic,
             20.0,
             0.5,
-            0.60,
-            0.55,
-            0.35,
-            0.30,
+            0.40,
+            0.90,
+            0.25,
             0.20,
+            0.15,
             1.5,
         )
     }
