@@ -53,18 +53,14 @@ pub struct Maneuver {
     pub seed: u64,
 }
 
-/// Simulate one draw of `driver` on `course` with the randomness of `seed`.
-pub fn simulate_maneuver(
+/// Drive `human` over `course` on `profile` until the finish; any cone
+/// touched, set entered or road edge crossed rejects the draw.
+pub fn drive(
     course: &Course,
     plant: &PlantParams,
-    driver: &DriverParams,
-    seed: u64,
-) -> Result<Maneuver, Rejection> {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let varied = styles::vary(driver, &mut rng);
-    let profile = SpeedProfile::random(&RandomProfileSpec::default(), MAX_MANEUVER_S, &mut rng);
-    let driver_seed = rand::Rng::random::<u64>(&mut rng);
-    let mut human = HumanDriver::new(varied.clone(), driver_seed);
+    human: &mut HumanDriver,
+    profile: &SpeedProfile,
+) -> Result<(Vec<TickRecord>, Run), Rejection> {
     let mut run = Run::new(course.clone(), plant.clone(), profile.initial_speed_mps());
     let max_ticks = (MAX_MANEUVER_S * f64::from(TICK_HZ)) as u64;
     let mut ticks = Vec::with_capacity(2048);
@@ -112,6 +108,22 @@ pub fn simulate_maneuver(
             events,
         });
     }
+    Ok((ticks, run))
+}
+
+/// Simulate one draw of `driver` on `course` with the randomness of `seed`.
+pub fn simulate_maneuver(
+    course: &Course,
+    plant: &PlantParams,
+    driver: &DriverParams,
+    seed: u64,
+) -> Result<Maneuver, Rejection> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let varied = styles::vary(driver, &mut rng);
+    let profile = SpeedProfile::random(&RandomProfileSpec::default(), MAX_MANEUVER_S, &mut rng);
+    let driver_seed = rand::Rng::random::<u64>(&mut rng);
+    let mut human = HumanDriver::new(varied.clone(), driver_seed);
+    let (ticks, run) = drive(course, plant, &mut human, &profile)?;
     let meta = MetaRecord {
         format: RECORDING_FORMAT.to_owned(),
         mode: "dataset".to_owned(),
@@ -172,39 +184,16 @@ impl Maneuver {
 mod tests {
     use super::*;
 
-    /// Drive the default slalom at a constant speed with expert `d`.
-    fn drive_constant(d: usize, speed_mps: f64, seed: u64) -> (bool, u32, f64) {
+    /// Drive the default slalom at a constant speed with expert `d`:
+    /// (cone-free finish, peak lateral acceleration).
+    fn drive_constant(d: usize, speed_mps: f64, seed: u64) -> (bool, f64) {
         let course = Course::default_slalom().unwrap();
         let mut human = HumanDriver::new(styles::expert(d), seed);
-        let mut run = Run::new(course, PlantParams::default(), speed_mps);
-        let mut peak: f64 = 0.0;
-        for _ in 0..(400.0 / speed_mps * 30.0) as usize {
-            let state = *run.state();
-            let features = run.observe();
-            let obs = Observation {
-                course: run.course(),
-                params: run.params(),
-                state: &state,
-                features: &features,
-            };
-            let hand = human.act(&obs);
-            let controls = Controls {
-                hand: Some(hand),
-                longitudinal: Longitudinal::Speed {
-                    target_mps: speed_mps,
-                },
-            };
-            run.advance(&controls, |_, _| 0.0);
-            peak = peak.max(run.state().car.lateral_accel_mps2.abs());
-            if run.finished() {
-                break;
-            }
+        let profile = SpeedProfile::Constant { speed_mps };
+        match drive(&course, &PlantParams::default(), &mut human, &profile) {
+            Ok((_, run)) => (run.finished(), run.stats().peak_lateral_accel_mps2),
+            Err(_) => (false, f64::NAN),
         }
-        (
-            run.finished(),
-            run.stats().cones_hit + run.stats().sets_entered,
-            peak,
-        )
     }
 
     /// Issue 2: a 3.5 m lane change at 60 km/h by an expert stays under 5 m/s².
@@ -212,10 +201,10 @@ mod tests {
     fn experts_change_lanes_at_60_kmh_under_5_mps2() {
         for d in 0..styles::EXPERT_COUNT {
             for seed in 0..4 {
-                let (finished, hits, peak) = drive_constant(d, 60.0 / 3.6, seed);
+                let (clean_finish, peak) = drive_constant(d, 60.0 / 3.6, seed);
                 assert!(
-                    finished && hits == 0,
-                    "driver {d} seed {seed}: finished {finished}, hits {hits}"
+                    clean_finish,
+                    "driver {d} seed {seed}: hit a cone or did not finish"
                 );
                 println!("driver {d} seed {seed}: peak lateral acceleration {peak:.2} m/s²");
                 assert!(
