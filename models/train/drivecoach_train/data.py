@@ -22,25 +22,15 @@ TICK_TOPIC = "/drivecoach/tick"
 N_FEATURES = 7
 N_ROWS = 5
 
-# Units of the features the Rust side writes, by name (metadata `feature_units`).
-FEATURE_UNITS: Dict[str, str] = {
-    "lateral_state": "enum: 1 = turning left, 2 = turning right, 3 = straight",
-    "dy_cone_m": "m (y_cone - y_car)",
-    "inv_dx_cone": "1 / (1 m + (x_cone - x_car)), dimensionless, in (0, 1]",
-    "speed_mps": "m/s",
-    "heading_rad": "rad",
-    "heading_rate_radps": "rad/s",
-    "wheel_rate_radps": "rad/s",
-}
-
-
-def feature_unit(name: str) -> str:
-    if name in FEATURE_UNITS:
-        return FEATURE_UNITS[name]
-    for suffix, unit in (("_radps", "rad/s"), ("_mps", "m/s"), ("_rad", "rad"), ("_m", "m")):
-        if name.endswith(suffix):
-            return unit
-    return ""
+def feature_units(manifest: dict) -> List[str]:
+    """The units the dataset's manifest gives for its features, in order. The
+    server compares them verbatim with its own, so they are copied, never
+    rewritten here."""
+    units = manifest.get("feature_units")
+    names = manifest.get("feature_names", [])
+    if not isinstance(units, list) or len(units) != len(names):
+        raise DatasetError("manifest.json: feature_units missing or not one per feature_names entry")
+    return [str(u) for u in units]
 
 
 class DatasetError(ValueError):

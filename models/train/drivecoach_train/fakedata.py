@@ -22,6 +22,7 @@ from .data import DATASET_FORMAT, TICK_TOPIC
 
 FEATURE_NAMES = ["lateral_state", "dy_cone_m", "inv_dx_cone", "speed_mps", "heading_rad",
                  "heading_rate_radps", "wheel_rate_radps"]
+FEATURE_UNITS = ["flag: 1 left, 2 right, 3 straight", "m", "1/(1+m)", "m/s", "rad", "rad/s", "rad/s"]
 PERMUTATIONS = [[0, 1, 2, 3, 4, 5, 6], [0, 2, 4, 6, 1, 3, 5], [0, 3, 6, 2, 5, 1, 4], [3, 4, 5, 6, 0, 1, 2],
                 [1, 3, 5, 0, 2, 4, 6]]
 
@@ -124,7 +125,7 @@ def write_dataset(out: str, n_maneuvers: int = 20, ticks: int = 120, seed: int =
         mans.append({"index": i, "file": name, "driver": f"d{i % 4 + 1}", "seed": int(rng.integers(1 << 31)),
                      "split": "test" if i in test else "train", "speed_min_kmh": round(float(sp.min()), 2),
                      "speed_max_kmh": round(float(sp.max()), 2), "ticks": T})
-    man = {"format": DATASET_FORMAT, "seed": seed, "course": "slalom", "generator": "drivecoach_train.fakedata (FAKE data)", "feature_names": FEATURE_NAMES,
+    man = {"format": DATASET_FORMAT, "seed": seed, "course": "slalom", "generator": "drivecoach_train.fakedata (FAKE data)", "feature_names": FEATURE_NAMES, "feature_units": FEATURE_UNITS,
            "permutations": permutations if permutations is not None else PERMUTATIONS, "maneuvers": mans}
     with open(os.path.join(out, "manifest.json"), "w") as f:
         json.dump(man, f, indent=1)

@@ -225,7 +225,7 @@ def build_metadata(ds, norm, metrics, training, dense):
     return {
         "drivecoach.format": MODEL_FORMAT,
         "feature_names": ds.feature_names,
-        "feature_units": [D.feature_unit(n) for n in ds.feature_names],
+        "feature_units": D.feature_units(ds.manifest),
         "permutations": ds.permutations.tolist(),
         "input_layout": INPUT_LAYOUT,
         "output": OUTPUT_DESC,
