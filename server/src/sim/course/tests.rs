@@ -1,6 +1,7 @@
 //! Tests of course loading, validation and the shipped course files.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 use super::*;
+use std::path::PathBuf;
 
 fn slalom() -> Course {
     Course::default_slalom().unwrap()
