@@ -140,7 +140,11 @@ pub fn trial_metrics(ticks: &[TickRecord], completed: bool) -> TrialMetrics {
         cones_hit: count(|e| matches!(e, Event::ConeHit { .. })),
         sets_entered: count(|e| matches!(e, Event::SetEntered { .. })),
         duration_s: ticks.len() as f64 / hz,
-        speed_min_kmh: speeds.clone().fold(f64::INFINITY, f64::min).min(f64::MAX),
+        speed_min_kmh: if ticks.is_empty() {
+            0.0
+        } else {
+            speeds.clone().fold(f64::INFINITY, f64::min)
+        },
         speed_max_kmh: speeds.fold(0.0, f64::max),
         peak_wheel_angle_deg: angles
             .iter()
