@@ -3,7 +3,9 @@
 A training sample is one 30 Hz control tick:
   input  = the tick's 7 `features` arranged as a 5x7 matrix whose row r is
            features[permutations[r]] (permutations from the manifest, never hard-coded)
-  target = `wheel.angle_rad` of the same tick (steering-wheel angle, rad, + = left).
+  target = the manifest's `label` field of the same tick, a steering-wheel angle
+           (rad, + = left): `expert_angle_rad` (the angle the expert wants the
+           wheel at) or, for datasets that don't name a label, `wheel.angle_rad`.
 """
 
 from __future__ import annotations
@@ -21,6 +23,19 @@ DATASET_FORMAT = "drivecoach-dataset/1"
 TICK_TOPIC = "/drivecoach/tick"
 N_FEATURES = 7
 N_ROWS = 5
+LABELS = ("wheel.angle_rad", "expert_angle_rad")
+
+
+def label_field(manifest: dict) -> str:
+    """Which tick field is the training target (see the module doc)."""
+    label = manifest.get("label", "wheel.angle_rad")
+    if label not in LABELS:
+        raise DatasetError(f"manifest.json: label {label!r} is not one of {LABELS}")
+    return label
+
+
+def _label(msg: dict, label: str):
+    return msg["wheel"]["angle_rad"] if label == "wheel.angle_rad" else msg.get("expert_angle_rad")
 
 def feature_units(manifest: dict) -> List[str]:
     """The units the dataset's manifest gives for its features, in order. The
@@ -84,12 +99,12 @@ class Maneuver:
     index: int
     split: str
     features: np.ndarray  # [T,7] float64
-    target: np.ndarray  # [T] float64, wheel.angle_rad
+    target: np.ndarray  # [T] float64, the label field
     ticks: np.ndarray  # [T] int64
     dropped: int = 0  # ticks dropped because of non-finite values
 
 
-def read_maneuver(path: str, index: int = -1, split: str = "") -> Maneuver:
+def read_maneuver(path: str, index: int = -1, split: str = "", label: str = "wheel.angle_rad") -> Maneuver:
     """Reads the /drivecoach/tick messages of one recording (zstd chunks, JSON messages)."""
     feats: List[List[float]] = []
     target: List[float] = []
@@ -104,7 +119,7 @@ def read_maneuver(path: str, index: int = -1, split: str = "") -> Maneuver:
             fv = msg["features"]
             if len(fv) != N_FEATURES:
                 raise DatasetError(f"{path}: tick {msg.get('tick')} has {len(fv)} features, expected {N_FEATURES}")
-            y = msg["wheel"]["angle_rad"]
+            y = _label(msg, label)
             if y is None or any(v is None for v in fv) or not all(math.isfinite(v) for v in fv) or not math.isfinite(y):
                 dropped += 1
                 continue
@@ -178,7 +193,8 @@ def load_dataset(data_dir: str, val_frac: float = 0.1, seed: int = 0, verbose: b
     mans: Dict[str, List[Maneuver]] = {"train": [], "test": []}
     dropped = 0
     for m in sorted(man["maneuvers"], key=lambda m: m["index"]):
-        rec = read_maneuver(os.path.join(data_dir, m["file"]), index=int(m["index"]), split=m["split"])
+        rec = read_maneuver(os.path.join(data_dir, m["file"]), index=int(m["index"]), split=m["split"],
+                            label=label_field(man))
         if len(rec.target) == 0:
             raise DatasetError(f"{m['file']}: no usable {TICK_TOPIC} messages")
         if "ticks" in m and int(m["ticks"]) != len(rec.target) + rec.dropped and verbose:

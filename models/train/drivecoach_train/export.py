@@ -1,8 +1,14 @@
 """ONNX export of the trained CNN, built node by node with onnx.helper.
 
 Graph (opset 13, standard ops only):
-  features_5x7 [N,1,5,7] -Sub(mean)-Div(std)- Conv Elu Conv Elu Conv Elu - Flatten
-  - Gemm Elu Gemm Elu Gemm - Mul(target_std) - Add(target_mean) -> steering_wheel_angle_rad [N,1]
+  features_5x7 [N,1,5,7] -Sub(mean)-Div(std)- Conv ELU Conv ELU Conv ELU - Flatten
+  - Gemm ELU Gemm ELU Gemm - Mul(target_std) - Add(target_mean) -> steering_wheel_angle_rad [N,1]
+
+ELU (alpha 1) is written as the exact identity elu(x) = max(x, exp(min(x, 0)) - 1)
+(e^x - 1 >= x for every x, with equality only at 0) instead of the `Elu` op: tract
+lowers `Elu` to a broadcast comparison and a select that cost more than the
+convolutions they follow, while Min/Exp/Sub/Max with scalar constants stay cheap
+element-wise kernels. onnxruntime agrees with the `Elu` graph to ~1e-6 (tested).
 """
 
 from __future__ import annotations
@@ -42,6 +48,16 @@ def _init(name: str, arr) -> onnx.TensorProto:
     return numpy_helper.from_array(np.ascontiguousarray(np.asarray(arr, np.float32)), name)
 
 
+def _elu(nodes: list, x: str, out: str) -> None:
+    """Appends ELU(alpha=1) of `x` as `out` (see the module doc)."""
+    nodes += [
+        helper.make_node("Min", [x, "elu/zero"], [out + "/neg"], name=out + "/neg"),
+        helper.make_node("Exp", [out + "/neg"], [out + "/exp"], name=out + "/exp"),
+        helper.make_node("Sub", [out + "/exp", "elu/one"], [out + "/expm1"], name=out + "/expm1"),
+        helper.make_node("Max", [x, out + "/expm1"], [out], name=out),
+    ]
+
+
 def build_model(params, norm, permutations, metadata: Dict[str, object]) -> onnx.ModelProto:
     """params: numpy/JAX params in model.py layout; norm: data.Normalisation; metadata: key -> str|json-able."""
     mean_m, std_m = norm.matrices(permutations)
@@ -50,6 +66,8 @@ def build_model(params, norm, permutations, metadata: Dict[str, object]) -> onnx
         _init("norm/input_std", std_m),
         _init("norm/target_std", [norm.target_std]),
         _init("norm/target_mean", [norm.target_mean]),
+        _init("elu/zero", np.float32(0.0)),
+        _init("elu/one", np.float32(1.0)),
     ]
     nodes = [
         helper.make_node("Sub", [INPUT_NAME, "norm/input_mean"], ["x_centered"], name="normalise_sub"),
@@ -65,7 +83,7 @@ def build_model(params, norm, permutations, metadata: Dict[str, object]) -> onnx
                 kernel_shape=[2, 2], strides=[1, 1], pads=[0, 0, 0, 0], dilations=[1, 1], group=1,
             )
         )
-        nodes.append(helper.make_node("Elu", [f"conv{i + 1}"], [f"conv{i + 1}_elu"], name=f"conv{i + 1}_elu", alpha=1.0))
+        _elu(nodes, f"conv{i + 1}", f"conv{i + 1}_elu")
         x = f"conv{i + 1}_elu"
     nodes.append(helper.make_node("Flatten", [x], ["flat"], name="flatten", axis=1))
     x = "flat"
@@ -76,7 +94,7 @@ def build_model(params, norm, permutations, metadata: Dict[str, object]) -> onnx
         out = f"dense{j + 1}"
         nodes.append(helper.make_node("Gemm", [x, w, b], [out], name=out, alpha=1.0, beta=1.0, transA=0, transB=0))
         if j < n_dense - 1:
-            nodes.append(helper.make_node("Elu", [out], [out + "_elu"], name=out + "_elu", alpha=1.0))
+            _elu(nodes, out, out + "_elu")
             out = out + "_elu"
         x = out
     nodes.append(helper.make_node("Mul", [x, "norm/target_std"], ["y_scaled"], name="denormalise_mul"))

@@ -36,7 +36,9 @@ def test_onnx_export_checks_and_matches_jax(trained):
     m = onnx.load(path)
     onnx.checker.check_model(m, full_check=True)
     assert {o.domain for o in m.opset_import} == {""} and m.opset_import[0].version >= 13
-    assert {n.op_type for n in m.graph.node} <= {"Sub", "Div", "Conv", "Elu", "Flatten", "Gemm", "Mul", "Add"}
+    assert {n.op_type for n in m.graph.node} <= {
+        "Sub", "Div", "Conv", "Min", "Exp", "Max", "Flatten", "Gemm", "Mul", "Add"
+    }
     (inp,), (out,) = m.graph.input, m.graph.output
     assert inp.name == "features_5x7" and out.name == "steering_wheel_angle_rad"
     dims = [d.dim_param or d.dim_value for d in inp.type.tensor_type.shape.dim]
@@ -118,3 +120,26 @@ def test_golden_cli(trained, tmp_path):
     np.testing.assert_allclose(y, g["outputs"], atol=1e-5, rtol=0)
     perms = E.read_metadata(trained["path"])["permutations"]
     np.testing.assert_array_equal(D.to_matrices(np.asarray(g["features"]), perms)[:, 0].astype(np.float32), x[:, 0])
+
+
+def test_elu_identity_matches_the_onnx_elu_op():
+    """The exporter's ELU subgraph against onnxruntime's own `Elu` kernel."""
+    from onnx import TensorProto, helper
+
+    def run(nodes, inits):
+        g = helper.make_graph(
+            nodes, "elu", [helper.make_tensor_value_info("x", TensorProto.FLOAT, ["N"])],
+            [helper.make_tensor_value_info("y", TensorProto.FLOAT, ["N"])], initializer=inits,
+        )
+        m = helper.make_model(g, opset_imports=[helper.make_opsetid("", 13)])
+        m.ir_version = 8
+        onnx.checker.check_model(m, full_check=True)
+        return ort_session(m.SerializeToString()).run(None, {"x": x})[0]
+
+    x = np.concatenate([np.linspace(-60, 60, 20001), [-1e30, -1e-30, 0.0, 1e-30, 1e30, 3.4e38]]).astype(np.float32)
+    reference = run([helper.make_node("Elu", ["x"], ["y"], alpha=1.0)], [])
+    nodes = []
+    E._elu(nodes, "x", "y")
+    ours = run(nodes, [E._init("elu/zero", np.float32(0.0)), E._init("elu/one", np.float32(1.0))])
+    assert np.all(np.isfinite(ours))
+    np.testing.assert_allclose(ours, reference, atol=2e-7, rtol=1e-6)

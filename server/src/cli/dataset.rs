@@ -7,7 +7,7 @@ use std::time::Instant;
 use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
 
-use crate::dataset::{DatasetConfig, PAPER_MANEUVERS, Split, generate};
+use crate::dataset::{DatasetConfig, PAPER_MANEUVERS, Perturbation, Split, generate};
 use crate::sim::course::Course;
 use crate::sim::plant::PlantParams;
 
@@ -32,7 +32,19 @@ pub struct DatasetArgs {
     /// Worker threads (default: available cores).
     #[arg(long)]
     pub threads: Option<usize>,
+    /// Standard deviation of the disturbance added to the experts' hands, deg
+    /// of wheel angle (0 = plain demonstrations).
+    #[arg(long, default_value_t = DEFAULT_PERTURB_DEG)]
+    pub perturb_deg: f64,
+    /// Correlation time of that disturbance, s.
+    #[arg(long, default_value_t = DEFAULT_PERTURB_TIME_S)]
+    pub perturb_time_s: f64,
 }
+
+/// Default disturbance, deg: about a third of the experts' RMS wheel angle.
+pub const DEFAULT_PERTURB_DEG: f64 = 5.0;
+/// Default correlation time, s: slower than the experts' corrections.
+pub const DEFAULT_PERTURB_TIME_S: f64 = 0.5;
 
 /// Run it.
 pub fn run(args: DatasetArgs) -> anyhow::Result<()> {
@@ -53,6 +65,10 @@ pub fn run(args: DatasetArgs) -> anyhow::Result<()> {
         course,
         plant: PlantParams::default(),
         threads,
+        perturbation: Perturbation {
+            sigma_rad: args.perturb_deg.to_radians(),
+            time_s: args.perturb_time_s,
+        },
     };
     let bar = ProgressBar::new(args.maneuvers as u64);
     bar.set_style(

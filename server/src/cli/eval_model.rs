@@ -38,6 +38,19 @@ struct WheelOnly {
 struct Sample {
     features: [f64; FEATURE_COUNT],
     wheel: WheelOnly,
+    expert_angle_rad: Option<f64>,
+}
+
+impl Sample {
+    /// The training target named by the manifest; `None` when the tick has
+    /// none (the trainer drops such ticks too).
+    fn label(&self, field: &str) -> Option<f64> {
+        match field {
+            "wheel.angle_rad" => Some(self.wheel.angle_rad),
+            _ => self.expert_angle_rad,
+        }
+        .filter(|v| v.is_finite())
+    }
 }
 
 /// MSE (rad²) and R² of one split.
@@ -88,14 +101,28 @@ pub fn evaluate(data: &std::path::Path, model: &std::path::Path) -> anyhow::Resu
             .with_context(|| format!("reading {}", manifest_path.display()))?,
     )
     .with_context(|| format!("parsing {}", manifest_path.display()))?;
+    if !matches!(
+        manifest.label.as_str(),
+        "wheel.angle_rad" | "expert_angle_rad"
+    ) {
+        anyhow::bail!(
+            "{}: label {:?} is not wheel.angle_rad or expert_angle_rad",
+            manifest_path.display(),
+            manifest.label
+        );
+    }
     let model = CnnModel::load_with_batch(model, EVAL_BATCH)?;
     let mut runner = model.runner()?;
     let (mut train, mut test) = (Vec::new(), Vec::new());
     for m in &manifest.maneuvers {
-        let samples: Vec<Sample> = read_ticks(&data.join(&m.file))?;
+        let samples: Vec<(Sample, f64)> = read_ticks::<Sample>(&data.join(&m.file))?
+            .into_iter()
+            .filter(|s| s.features.iter().all(|f| f.is_finite()))
+            .filter_map(|s| s.label(&manifest.label).map(|y| (s, y)))
+            .collect();
         let matrices: Vec<_> = samples
             .iter()
-            .map(|s| feature_matrix(&s.features))
+            .map(|(s, _)| feature_matrix(&s.features))
             .collect();
         let out = if m.split == Split::Train {
             &mut train
@@ -104,12 +131,7 @@ pub fn evaluate(data: &std::path::Path, model: &std::path::Path) -> anyhow::Resu
         };
         for (chunk, mats) in samples.chunks(EVAL_BATCH).zip(matrices.chunks(EVAL_BATCH)) {
             let predictions = runner.infer_batch(mats)?;
-            out.extend(
-                chunk
-                    .iter()
-                    .zip(predictions)
-                    .map(|(s, p)| (s.wheel.angle_rad, p)),
-            );
+            out.extend(chunk.iter().zip(predictions).map(|((_, y), p)| (*y, p)));
         }
     }
     let (train, test) = (metrics(&train), metrics(&test));

@@ -2,6 +2,7 @@
 //! Only wiring lives here; the work is done by the library layers.
 
 mod course;
+mod dagger;
 mod dataset;
 mod eval_model;
 mod run;
@@ -28,6 +29,8 @@ pub enum Command {
     Course(course::CourseCmd),
     /// Generate the synthetic expert dataset (recordings + manifest).
     Dataset(dataset::DatasetArgs),
+    /// Add DAgger rollouts (the CNN drives, an expert labels) to a dataset.
+    Dagger(dagger::DaggerArgs),
     /// MSE and R² of an ONNX expert on a dataset's train and test splits (through tract).
     EvalModel(eval_model::EvalArgs),
     /// Automated trials faster than real time (autopilot, simulated trainee, demo).
@@ -40,6 +43,7 @@ pub fn main() -> ExitCode {
     let result = match cli.command {
         Command::Course(cmd) => course::run(cmd),
         Command::Dataset(args) => dataset::run(args),
+        Command::Dagger(args) => dagger::run(args),
         Command::EvalModel(args) => eval_model::run(args),
         Command::Run(args) => run::run(args),
     };

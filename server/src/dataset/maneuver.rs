@@ -10,6 +10,7 @@ use serde::Serialize;
 use super::{ManeuverEntry, Split};
 use crate::expert::Observation;
 use crate::expert::driver::{DriverParams, HumanDriver};
+use crate::expert::noise::OuNoise;
 use crate::expert::styles;
 use crate::session::messages::{InputMsg, MetaRecord, RECORDING_FORMAT, SummaryRecord, TickRecord};
 use crate::session::recorder::{RecordError, Recorder};
@@ -17,12 +18,37 @@ use crate::session::run::Run;
 use crate::sim::course::Course;
 use crate::sim::plant::{Controls, PlantParams};
 use crate::sim::speed_profile::{RandomProfileSpec, SpeedProfile};
-use crate::sim::time::{SimTime, TICK_HZ};
+use crate::sim::time::{SimTime, TICK_DT_S, TICK_HZ};
 use crate::sim::vehicle::Longitudinal;
 
 /// A run longer than this is abandoned (the slowest legal run of the
 /// default course takes about 70 s).
 pub const MAX_MANEUVER_S: f64 = 150.0;
+
+/// A disturbance added to the expert's hand during a demonstration: the
+/// expert does not intend it and corrects what it does to the car. Recording
+/// the expert's intended angle (not the disturbed wheel) as the label shows
+/// the learner how the expert recovers, and breaks the copy-the-wheel
+/// shortcut: without it the heading rate gives the current wheel angle away
+/// (yaw rate ≈ v·θ / (N·(L + K·v²))) and a network fitted to the wheel angle
+/// just holds whatever angle the wheel has, which in closed loop drifts to
+/// the lock. This is noise injection into the supervisor (DART, Laskey et
+/// al. 2017) for the causal confusion of imitation learning.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize)]
+pub struct Perturbation {
+    /// Stationary standard deviation of the disturbance, rad of wheel angle (0 = none).
+    pub sigma_rad: f64,
+    /// Its correlation time, s.
+    pub time_s: f64,
+}
+
+impl Perturbation {
+    /// No disturbance: plain demonstrations.
+    pub const NONE: Self = Self {
+        sigma_rad: 0.0,
+        time_s: 0.5,
+    };
+}
 
 /// Why a draw was rejected.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, thiserror::Error)]
@@ -53,14 +79,19 @@ pub struct Maneuver {
     pub seed: u64,
 }
 
-/// Drive `human` over `course` on `profile` until the finish; any cone
+/// Drive `human` over `course` on `profile` until the finish, its hand
+/// disturbed by `perturbation` (seeded by `perturbation_seed`); any cone
 /// touched, set entered or road edge crossed rejects the draw.
 pub fn drive(
     course: &Course,
     plant: &PlantParams,
     human: &mut HumanDriver,
     profile: &SpeedProfile,
+    perturbation: Perturbation,
+    perturbation_seed: u64,
 ) -> Result<(Vec<TickRecord>, Run), Rejection> {
+    let mut disturbance = OuNoise::new(perturbation.sigma_rad, perturbation.time_s);
+    let mut rng = ChaCha8Rng::seed_from_u64(perturbation_seed);
     let mut run = Run::new(course.clone(), plant.clone(), profile.initial_speed_mps());
     let max_ticks = (MAX_MANEUVER_S * f64::from(TICK_HZ)) as u64;
     let mut ticks = Vec::with_capacity(2048);
@@ -76,7 +107,10 @@ pub fn drive(
             state: &state,
             features: &features,
         };
-        let hand = human.act(&obs);
+        let mut hand = human.act(&obs);
+        if perturbation.sigma_rad > 0.0 {
+            hand.target_angle_rad += disturbance.step(TICK_DT_S, &mut rng);
+        }
         let target = profile.speed_at(state.time.seconds());
         let controls = Controls {
             hand: Some(hand),
@@ -116,21 +150,35 @@ pub fn simulate_maneuver(
     course: &Course,
     plant: &PlantParams,
     driver: &DriverParams,
+    perturbation: Perturbation,
     seed: u64,
 ) -> Result<Maneuver, Rejection> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let varied = styles::vary(driver, &mut rng);
     let profile = SpeedProfile::random(&RandomProfileSpec::default(), MAX_MANEUVER_S, &mut rng);
     let driver_seed = rand::Rng::random::<u64>(&mut rng);
+    let perturbation_seed = rand::Rng::random::<u64>(&mut rng);
     let mut human = HumanDriver::new(varied.clone(), driver_seed);
-    let (ticks, run) = drive(course, plant, &mut human, &profile)?;
+    let (ticks, run) = drive(
+        course,
+        plant,
+        &mut human,
+        &profile,
+        perturbation,
+        perturbation_seed,
+    )?;
     let meta = MetaRecord {
         format: RECORDING_FORMAT.to_owned(),
         mode: "dataset".to_owned(),
         course: course.clone(),
         plant: plant.clone(),
         seed,
-        parameters: serde_json::json!({ "driver": varied, "base_driver": driver.name, "speed_profile": profile }),
+        parameters: serde_json::json!({
+            "driver": varied,
+            "base_driver": driver.name,
+            "speed_profile": profile,
+            "perturbation": perturbation,
+        }),
     };
     Ok(Maneuver {
         meta,
@@ -175,6 +223,7 @@ impl Maneuver {
             wheel_max_deg: wmax.to_degrees(),
             ticks: self.ticks.len() as u64,
             rejected,
+            source: super::Source::Demo,
         }
     }
 }
@@ -190,7 +239,14 @@ mod tests {
         let course = Course::default_slalom().unwrap();
         let mut human = HumanDriver::new(styles::expert(d), seed);
         let profile = SpeedProfile::Constant { speed_mps };
-        match drive(&course, &PlantParams::default(), &mut human, &profile) {
+        match drive(
+            &course,
+            &PlantParams::default(),
+            &mut human,
+            &profile,
+            Perturbation::NONE,
+            0,
+        ) {
             Ok((_, run)) => (run.finished(), run.stats().peak_lateral_accel_mps2),
             Err(_) => (false, f64::NAN),
         }
@@ -220,7 +276,13 @@ mod tests {
         let course = Course::default_slalom().unwrap();
         let mut reckless = styles::expert(0);
         reckless.clearance_m = -1.5; // aims for the cones
-        let r = simulate_maneuver(&course, &PlantParams::default(), &reckless, 3);
+        let r = simulate_maneuver(
+            &course,
+            &PlantParams::default(),
+            &reckless,
+            Perturbation::NONE,
+            3,
+        );
         assert_eq!(r.err(), Some(Rejection::ConeHit));
     }
 
@@ -232,6 +294,7 @@ mod tests {
                 &course,
                 &PlantParams::default(),
                 &styles::expert(index as usize),
+                Perturbation::NONE,
                 index,
             )
             .unwrap();
@@ -254,5 +317,37 @@ mod tests {
                 .any(|t| (t.wheel.angle_rad - t.input.hand_angle_rad.unwrap()).abs() > 1e-3);
             assert!(differs);
         }
+    }
+
+    /// The disturbance is added to the hand, not to the label: the hand's
+    /// offset from the expert's intent gains variance σ² (independent noise),
+    /// and the label is still the intent.
+    #[test]
+    fn perturbation_moves_the_hand_not_the_label() {
+        let course = Course::default_slalom().unwrap();
+        let sigma = 5f64.to_radians();
+        let offsets = |p: Perturbation| {
+            let m = simulate_maneuver(&course, &PlantParams::default(), &styles::expert(2), p, 11)
+                .unwrap();
+            let d: Vec<f64> = m
+                .ticks
+                .iter()
+                .map(|t| t.input.hand_angle_rad.unwrap() - t.expert_angle_rad.unwrap())
+                .collect();
+            let n = d.len() as f64;
+            let mean = d.iter().sum::<f64>() / n;
+            d.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n
+        };
+        let plain = offsets(Perturbation::NONE);
+        let disturbed = offsets(Perturbation {
+            sigma_rad: sigma,
+            time_s: 0.5,
+        });
+        let added = (disturbed - plain).max(0.0).sqrt();
+        assert!(
+            (added / sigma - 1.0).abs() < 0.35,
+            "added std {:.2}° vs σ 5°",
+            added.to_degrees()
+        );
     }
 }

@@ -7,6 +7,7 @@
 //! the number of worker threads. A draw in which the expert would touch a
 //! cone, enter a set or leave the road is rejected, counted, and redrawn.
 
+pub mod dagger;
 mod maneuver;
 
 use std::fs;
@@ -27,7 +28,7 @@ use crate::session::recorder::{RecordError, Recorder};
 use crate::sim::course::Course;
 use crate::sim::plant::PlantParams;
 
-pub use maneuver::{Maneuver, Rejection, simulate_maneuver};
+pub use maneuver::{Maneuver, Perturbation, Rejection, simulate_maneuver};
 
 /// Identifies the manifest format.
 pub const DATASET_FORMAT: &str = "drivecoach-dataset/1";
@@ -55,7 +56,13 @@ pub struct DatasetConfig {
     pub plant: PlantParams,
     /// Worker threads.
     pub threads: usize,
+    /// Disturbance of the experts' hands (see [`Perturbation`]).
+    pub perturbation: Perturbation,
 }
+
+/// The tick field the CNN is trained to predict: the angle the expert
+/// wants the wheel at (see [`Perturbation`] for why not the wheel's angle).
+pub const LABEL_FIELD: &str = "expert_angle_rad";
 
 /// Train or test.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -65,6 +72,17 @@ pub enum Split {
     Train,
     /// Held out.
     Test,
+}
+
+/// Where a maneuver's ticks come from.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Source {
+    /// A synthetic expert drove (a demonstration).
+    #[default]
+    Demo,
+    /// The CNN drove, an expert labelled ([`dagger`]).
+    Dagger,
 }
 
 /// One maneuver in the manifest.
@@ -92,6 +110,9 @@ pub struct ManeuverEntry {
     pub ticks: u64,
     /// Draws rejected before this one was accepted.
     pub rejected: u32,
+    /// Demonstration or DAgger rollout.
+    #[serde(default)]
+    pub source: Source,
 }
 
 /// The dataset's index.
@@ -115,6 +136,21 @@ pub struct Manifest {
     pub maneuvers: Vec<ManeuverEntry>,
     /// Draws rejected in all.
     pub rejected: u32,
+    /// The tick field that is the training target ([`LABEL_FIELD`]);
+    /// manifests written before it existed trained on `wheel.angle_rad`.
+    #[serde(default = "legacy_label")]
+    pub label: String,
+    /// The disturbance of the experts' hands.
+    #[serde(default = "no_perturbation")]
+    pub perturbation: Perturbation,
+}
+
+fn legacy_label() -> String {
+    "wheel.angle_rad".to_owned()
+}
+
+fn no_perturbation() -> Perturbation {
+    Perturbation::NONE
 }
 
 /// Why the dataset could not be made.
@@ -186,7 +222,7 @@ fn draw(
     let mut last = Rejection::Timeout;
     for attempt in 0..MAX_ATTEMPTS {
         let seed = mix_seed(mix_seed(cfg.seed, index as u64), u64::from(attempt));
-        match simulate_maneuver(&cfg.course, &cfg.plant, driver, seed) {
+        match simulate_maneuver(&cfg.course, &cfg.plant, driver, cfg.perturbation, seed) {
             Ok(m) => return Ok((m, attempt)),
             Err(r) => last = r,
         }
@@ -216,11 +252,130 @@ fn write_recording(path: &Path, m: &Maneuver) -> Result<(), DatasetError> {
     Ok(())
 }
 
+/// `job(i)` for i in 0..n on `threads` workers, results in index order;
+/// `progress` is called once per finished job.
+fn parallel<T: Send>(
+    n: usize,
+    threads: usize,
+    job: &(dyn Fn(usize) -> Result<T, DatasetError> + Sync),
+    progress: &(dyn Fn() + Sync),
+) -> Result<Vec<T>, DatasetError> {
+    let next = AtomicUsize::new(0);
+    let results: Mutex<Vec<Option<Result<T, DatasetError>>>> =
+        Mutex::new((0..n).map(|_| None).collect());
+    std::thread::scope(|scope| {
+        for _ in 0..threads.max(1) {
+            scope.spawn(|| {
+                loop {
+                    let index = next.fetch_add(1, Ordering::Relaxed);
+                    if index >= n {
+                        break;
+                    }
+                    let r = job(index);
+                    if let Ok(mut all) = results.lock() {
+                        all[index] = Some(r);
+                    }
+                    progress();
+                }
+            });
+        }
+    });
+    let all = results
+        .into_inner()
+        .map_err(|_| DatasetError::Config("a worker thread panicked".into()))?;
+    all.into_iter()
+        .map(|r| r.ok_or_else(|| DatasetError::Config("a job was not run".into()))?)
+        .collect()
+}
+
+fn write_manifest(dir: &Path, manifest: &Manifest) -> Result<(), DatasetError> {
+    let path = dir.join("manifest.json");
+    let json =
+        serde_json::to_vec_pretty(manifest).map_err(|e| DatasetError::Config(e.to_string()))?;
+    fs::write(&path, json).map_err(|source| DatasetError::Io { path, source })
+}
+
+/// Read a dataset's manifest.
+pub fn read_manifest(dir: &Path) -> Result<Manifest, DatasetError> {
+    let path = dir.join("manifest.json");
+    let bytes = fs::read(&path).map_err(|source| DatasetError::Io {
+        path: path.clone(),
+        source,
+    })?;
+    serde_json::from_slice(&bytes)
+        .map_err(|e| DatasetError::Config(format!("{}: {e}", path.display())))
+}
+
+/// Add `rollouts` DAgger rollouts of `model` to the dataset in `dir`
+/// (train split, files `r<index>.mcap`, drivers round-robin) and rewrite
+/// its manifest; returns the new manifest.
+pub fn add_rollouts(
+    dir: &Path,
+    model: &std::sync::Arc<crate::expert::cnn::CnnModel>,
+    rollouts: usize,
+    threads: usize,
+    progress: &(dyn Fn() + Sync),
+) -> Result<Manifest, DatasetError> {
+    let mut manifest = read_manifest(dir)?;
+    let course = match Course::builtin(&manifest.course) {
+        Some(Ok(c)) => c,
+        Some(Err(e)) => {
+            return Err(DatasetError::Config(format!(
+                "course {}: {e}",
+                manifest.course
+            )));
+        }
+        None => {
+            return Err(DatasetError::Config(format!(
+                "course {} is not built in: rollouts need one of the built-in courses",
+                manifest.course
+            )));
+        }
+    };
+    let plant = PlantParams::default();
+    let first = manifest
+        .maneuvers
+        .iter()
+        .map(|m| m.index + 1)
+        .max()
+        .unwrap_or(0);
+    let drivers = manifest.drivers.clone();
+    if drivers.is_empty() {
+        return Err(DatasetError::Config("manifest lists no drivers".into()));
+    }
+    let job = |i: usize| {
+        let index = first + i;
+        let driver = &drivers[i % drivers.len()];
+        let m = dagger::rollout(
+            &course,
+            &plant,
+            model,
+            driver,
+            dagger::rollout_seed(manifest.seed, index),
+        )
+        .map_err(|e| DatasetError::Config(format!("rollout {index}: {e}")))?;
+        let file = format!("r{index:04}.mcap");
+        write_recording(&dir.join(&file), &m)?;
+        Ok(dagger::entry(&m, index, file))
+    };
+    let entries = parallel(rollouts, threads, &job, progress)?;
+    manifest.maneuvers.extend(entries);
+    write_manifest(dir, &manifest)?;
+    Ok(manifest)
+}
+
 /// Generate the dataset; `progress` is called once per finished maneuver.
 pub fn generate(
     cfg: &DatasetConfig,
     progress: &(dyn Fn() + Sync),
 ) -> Result<Manifest, DatasetError> {
+    let p = cfg.perturbation;
+    if !(p.sigma_rad.is_finite() && p.sigma_rad >= 0.0 && p.time_s.is_finite() && p.time_s > 0.0) {
+        return Err(DatasetError::Config(format!(
+            "perturbation needs a finite sigma ≥ 0 and a correlation time > 0 (got {} rad, {} s)",
+            p.sigma_rad, p.time_s
+        )));
+    }
     if cfg.maneuvers == 0 || !(1..=styles::EXPERT_COUNT).contains(&cfg.drivers) {
         return Err(DatasetError::Config(format!(
             "need at least one maneuver and 1..={} drivers (got {} maneuvers, {} drivers)",
@@ -235,44 +390,19 @@ pub fn generate(
     })?;
     let drivers: Vec<DriverParams> = (0..cfg.drivers).map(styles::expert).collect();
     let test = test_indices(cfg.maneuvers, cfg.seed);
-    let next = AtomicUsize::new(0);
-    let results: Mutex<Vec<Option<Result<ManeuverEntry, DatasetError>>>> =
-        Mutex::new((0..cfg.maneuvers).map(|_| None).collect());
-    std::thread::scope(|scope| {
-        for _ in 0..cfg.threads.max(1) {
-            scope.spawn(|| {
-                loop {
-                    let index = next.fetch_add(1, Ordering::Relaxed);
-                    if index >= cfg.maneuvers {
-                        break;
-                    }
-                    let driver = &drivers[index % drivers.len()];
-                    let split = if test.binary_search(&index).is_ok() {
-                        Split::Test
-                    } else {
-                        Split::Train
-                    };
-                    let entry = draw(cfg, index, driver).and_then(|(m, rejected)| {
-                        let file = format!("m{index:04}.mcap");
-                        write_recording(&cfg.out_dir.join(&file), &m)?;
-                        Ok(m.entry(index, file, split, rejected))
-                    });
-                    if let Ok(mut all) = results.lock() {
-                        all[index] = Some(entry);
-                    }
-                    progress();
-                }
-            });
-        }
-    });
-    let all = results
-        .into_inner()
-        .map_err(|_| DatasetError::Config("a worker thread panicked".into()))?;
-    let mut maneuvers = Vec::with_capacity(cfg.maneuvers);
-    for entry in all {
-        maneuvers
-            .push(entry.ok_or_else(|| DatasetError::Config("a maneuver was not run".into()))??);
-    }
+    let job = |index: usize| {
+        let driver = &drivers[index % drivers.len()];
+        let split = if test.binary_search(&index).is_ok() {
+            Split::Test
+        } else {
+            Split::Train
+        };
+        let (m, rejected) = draw(cfg, index, driver)?;
+        let file = format!("m{index:04}.mcap");
+        write_recording(&cfg.out_dir.join(&file), &m)?;
+        Ok(m.entry(index, file, split, rejected))
+    };
+    let maneuvers = parallel(cfg.maneuvers, cfg.threads, &job, progress)?;
     let manifest = Manifest {
         format: DATASET_FORMAT.to_owned(),
         seed: cfg.seed,
@@ -283,11 +413,10 @@ pub fn generate(
         drivers,
         rejected: maneuvers.iter().map(|m| m.rejected).sum(),
         maneuvers,
+        label: LABEL_FIELD.to_owned(),
+        perturbation: cfg.perturbation,
     };
-    let path = cfg.out_dir.join("manifest.json");
-    let json =
-        serde_json::to_vec_pretty(&manifest).map_err(|e| DatasetError::Config(e.to_string()))?;
-    fs::write(&path, json).map_err(|source| DatasetError::Io { path, source })?;
+    write_manifest(&cfg.out_dir, &manifest)?;
     Ok(manifest)
 }
 

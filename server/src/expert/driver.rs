@@ -10,11 +10,11 @@
 
 use std::collections::VecDeque;
 
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
 
+use super::noise::OuNoise;
 use super::path::{LaneChange, PlannedPath, Polynomial};
 use super::{Expert, ExpertError, Observation};
 use crate::sim::course::{Course, PassSide};
@@ -94,7 +94,7 @@ pub struct HumanDriver {
     held_rad: f64,
     ticks_since_correction: u32,
     hand_rad: f64,
-    noise_rad: f64,
+    noise: OuNoise,
     intended_rad: f64,
     started: bool,
 }
@@ -102,6 +102,7 @@ pub struct HumanDriver {
 impl HumanDriver {
     /// A driver with its own RNG seeded by `seed`.
     pub fn new(params: DriverParams, seed: u64) -> Self {
+        let noise = OuNoise::new(params.motor_noise_rad, params.motor_noise_time_s);
         Self {
             params,
             seed,
@@ -111,7 +112,7 @@ impl HumanDriver {
             held_rad: 0.0,
             ticks_since_correction: 0,
             hand_rad: 0.0,
-            noise_rad: 0.0,
+            noise,
             intended_rad: 0.0,
             started: false,
         }
@@ -256,11 +257,7 @@ impl HumanDriver {
         }
         let a = (-TICK_DT_S / self.params.neuromuscular_lag_s.max(1e-3)).exp();
         self.hand_rad = a * self.hand_rad + (1.0 - a) * self.held_rad;
-        let tn = self.params.motor_noise_time_s.max(TICK_DT_S);
-        let b = (-TICK_DT_S / tn).exp();
-        let z: f64 = self.rng.sample(StandardNormal);
-        self.noise_rad =
-            b * self.noise_rad + self.params.motor_noise_rad * (1.0 - b * b).sqrt() * z;
+        let noise = self.noise.step(TICK_DT_S, &mut self.rng);
         // Anticipate the aligning torque the wheel will push back with.
         let v = &obs.params.vehicle;
         let lateral_accel = car.speed_mps * car.speed_mps * self.hand_rad
@@ -274,7 +271,7 @@ impl HumanDriver {
             .align_torque_nm(front_force, v.steering_ratio);
         let compensation =
             self.params.torque_compensation * align / self.params.grip_stiffness_nm_per_rad;
-        self.intended_rad = self.hand_rad + self.noise_rad;
+        self.intended_rad = self.hand_rad + noise;
         Hand {
             target_angle_rad: self.intended_rad + compensation,
             stiffness_nm_per_rad: self.params.grip_stiffness_nm_per_rad,

@@ -8,6 +8,7 @@
 pub mod cnn;
 pub mod driver;
 pub mod features;
+pub mod noise;
 pub mod path;
 pub mod styles;
 
