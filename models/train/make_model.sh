@@ -1,15 +1,18 @@
 #!/usr/bin/env bash
 # Builds the shipped expert model from scratch, from the repo root:
-#   models/train/make_model.sh            # dataset (Rust) -> train (JAX) -> models/expert.onnx -> fixtures
+#   models/train/make_model.sh   # demos + DAgger rounds (Rust) -> train (JAX) -> models/expert.onnx -> fixtures
 # Environment overrides:
-#   DATA=out/dataset  MANEUVERS=573  DATASET_SEED=1  SKIP_DATASET=1 (reuse DATA)
+#   DATA=out/dataset  MANEUVERS=573  DATASET_SEED=1  SKIP_DATASET=1 (reuse DATA as it is)
+#   DAGGER_ROUNDS=2  ROLLOUTS=200  DAGGER_EPOCHS=6  DAGGER_BATCH=32   (interim models, out/dagger_round*.onnx)
 #   EPOCHS=18 BATCH=4 SEED=0 DENSE=64,32  PYTHON=python3  OUT=models/expert.onnx
 # Steps:
 #   1. python3 -m venv .venv (repo root) if absent; pip install -r models/train/requirements.txt
-#   2. cargo run --release -- dataset --out $DATA --maneuvers $MANEUVERS --seed $DATASET_SEED
-#   3. python -m drivecoach_train.train --data $DATA --out $OUT ...   (~15-25 min on 2 CPU cores)
-#   4. python -m drivecoach_train.golden ... -> models/fixtures/expert_golden.json
-#   5. python models/train/bench_ort.py $OUT  (onnxruntime batch-1 latency, for comparison with tract)
+#   2. drivecoach dataset --out $DATA (573 demonstrations with disturbed hands, label = intended angle)
+#   3. DAGGER_ROUNDS times: train an interim model briefly, let it drive ROLLOUTS autopilot runs
+#      labelled by the synthetic experts (drivecoach dagger), add them to the train split
+#   4. python -m drivecoach_train.train --data $DATA --out $OUT ...   (the shipped model)
+#   5. python -m drivecoach_train.golden ... -> models/fixtures/expert_golden.json
+#   6. python models/train/bench_ort.py $OUT  (onnxruntime batch-1 latency, for comparison with tract)
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
 cd "$ROOT"
@@ -21,6 +24,10 @@ BATCH="${BATCH:-4}"
 SEED="${SEED:-0}"
 DENSE="${DENSE:-64,32}"
 OUT="${OUT:-models/expert.onnx}"
+DAGGER_ROUNDS="${DAGGER_ROUNDS:-2}"
+ROLLOUTS="${ROLLOUTS:-200}"
+DAGGER_EPOCHS="${DAGGER_EPOCHS:-6}"
+DAGGER_BATCH="${DAGGER_BATCH:-32}"
 PYTHON="${PYTHON:-python3}"
 
 if [ ! -x .venv/bin/python ]; then
@@ -30,11 +37,20 @@ fi
 PY=.venv/bin/python
 export PYTHONPATH="$ROOT/models/train${PYTHONPATH:+:$PYTHONPATH}"
 
+cargo build --release
+BIN=target/release/drivecoach
+mkdir -p out
 if [ "${SKIP_DATASET:-0}" != "1" ]; then
-  cargo run --release -- dataset --out "$DATA" --maneuvers "$MANEUVERS" --seed "$DATASET_SEED"
+  rm -rf "$DATA"
+  "$BIN" dataset --out "$DATA" --maneuvers "$MANEUVERS" --seed "$DATASET_SEED"
+  for round in $(seq 1 "$DAGGER_ROUNDS"); do
+    INTERIM="out/dagger_round$round.onnx"
+    "$PY" -m drivecoach_train.train --data "$DATA" --out "$INTERIM" --epochs "$DAGGER_EPOCHS" \
+      --batch "$DAGGER_BATCH" --seed "$SEED" --dense "$DENSE"
+    "$BIN" dagger --data "$DATA" --model "$INTERIM" --rollouts "$ROLLOUTS"
+  done
 fi
 
-mkdir -p out
 "$PY" -m drivecoach_train.train --data "$DATA" --out "$OUT" --epochs "$EPOCHS" --batch "$BATCH" \
   --seed "$SEED" --dense "$DENSE" --metrics-out out/expert_metrics.json
 "$PY" -m drivecoach_train.golden --model "$OUT" --data "$DATA" --out models/fixtures/expert_golden.json

@@ -13,7 +13,8 @@ use std::time::Instant;
 use tract_onnx::prelude::*;
 use tract_onnx::tract_core::plan::eval;
 
-const RUNS: usize = 20_000;
+/// Runs per phase (warm-up is a tenth of it); `CNN_PROFILE_RUNS` overrides.
+const DEFAULT_RUNS: usize = 20_000;
 
 fn main() -> TractResult<()> {
     let path = std::env::args()
@@ -28,19 +29,23 @@ fn main() -> TractResult<()> {
         .iter()
         .map(|n| format!("{:>3} {:<28} {}", n.id, n.name, n.op.name()))
         .collect();
+    let runs: usize = std::env::var("CNN_PROFILE_RUNS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(DEFAULT_RUNS);
     let plan = model.into_runnable()?;
     let mut state = plan.spawn()?;
     let x = Tensor::zero::<f32>(&[1, 1, 5, 7])?;
-    for _ in 0..RUNS / 10 {
+    for _ in 0..runs / 10 {
         state.run(tvec!(x.clone().into()))?;
     }
     let started = Instant::now();
-    for _ in 0..RUNS {
+    for _ in 0..runs {
         state.run(tvec!(x.clone().into()))?;
     }
-    let whole_us = started.elapsed().as_secs_f64() / RUNS as f64 * 1e6;
+    let whole_us = started.elapsed().as_secs_f64() / runs as f64 * 1e6;
     let mut per_node: BTreeMap<usize, f64> = BTreeMap::new();
-    for _ in 0..RUNS {
+    for _ in 0..runs {
         state.run_plan_with_eval(tvec!(x.clone().into()), |ctx, st, node, inputs| {
             let t = Instant::now();
             let out = eval(ctx, st, node, inputs);
@@ -50,8 +55,8 @@ fn main() -> TractResult<()> {
     }
     for (id, total_s) in per_node {
         let name = names.get(id).map_or("?", String::as_str);
-        println!("{:8.2} µs  {name}", total_s / RUNS as f64 * 1e6);
+        println!("{:8.2} µs  {name}", total_s / runs as f64 * 1e6);
     }
-    println!("whole run: {whole_us:.1} µs (mean of {RUNS})");
+    println!("whole run: {whole_us:.1} µs (mean of {runs})");
     Ok(())
 }
