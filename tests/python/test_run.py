@@ -25,17 +25,18 @@ def test_seventeen_autopilot_trials_with_a_synthetic_expert_are_cone_free():
         assert 15.0 - 0.5 <= t["speed_min_kmh"] and t["speed_max_kmh"] <= 60.0 + 0.5
 
 
-@pytest.mark.xfail(strict=True, reason="the shipped CNN is accurate open-loop (R² 0.9998) but unstable in "
-                   "closed loop: it reads the current wheel angle back from heading rate and speed; see models/README.md")
 def test_seventeen_autopilot_trials_with_the_cnn_are_cone_free():
+    """The paper's result: the shipped CNN + PD, hands off, 17 random speed
+    profiles, every trial through the finish without touching a cone."""
     r = report("--mode", "autopilot", "--trials", "17", "--seed", "1")
-    assert r["completed"] == 17 and r["cone_free"] == 17
+    assert r["completed"] == 17 and r["cone_free"] == 17, r
 
 
-def test_guidance_cuts_the_simulated_novices_cone_hits():
-    """Guidance towards a synthetic expert's angle (the CNN is not yet
-    stable in closed loop, see above)."""
-    common = ("--mode", "trainee", "--driver", "novice", "--expert", "d1", "--trials", "20")
+@pytest.mark.parametrize("expert", ["cnn", "d1"])
+def test_guidance_cuts_the_simulated_novices_cone_hits(expert):
+    """Guidance towards the expert's angle (the shipped CNN, or a synthetic
+    expert) cuts the simulated novice's cone hits by at least 80 %."""
+    common = ("--mode", "trainee", "--driver", "novice", "--expert", expert, "--trials", "20")
     off = report(*common, "--guidance", "off")
     fixed = report(*common, "--guidance", "fixed")
     assert off["total_cones_hit"] >= 20, "the novice alone does hit cones"
