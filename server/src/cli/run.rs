@@ -5,24 +5,17 @@
 use std::fs::File;
 use std::io::BufWriter;
 use std::path::PathBuf;
-use std::sync::Arc;
 use std::time::Instant;
 
 use anyhow::{Context, bail};
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
 use crate::dataset::mix_seed;
-use crate::expert::Expert;
-use crate::expert::cnn::{CnnExpert, CnnModel};
-use crate::expert::driver::HumanDriver;
+use crate::expert::cnn::CnnModel;
 use crate::expert::styles;
-use crate::guidance::{AuthorityMode, FadingParams, GuidanceConfig};
-use crate::session::live::{Pilot, Session, SessionSetup, SpeedControl};
+use crate::session::batch::{self, BatchSummary, ExpertSource, Mode, SpeedSource, TrialPlan};
 use crate::session::metrics::TrialMetrics;
 use crate::session::recorder::Recorder;
-use crate::session::trial::{MAX_TRIAL_S, run_trial};
 use crate::sim::course::Course;
 use crate::sim::plant::PlantParams;
 use crate::sim::speed_profile::{RandomProfileSpec, SpeedProfile};
@@ -49,6 +42,26 @@ pub enum GuidanceChoice {
     Fixed,
     /// Performance-based fading.
     Fading,
+}
+
+impl From<RunMode> for Mode {
+    fn from(m: RunMode) -> Self {
+        match m {
+            RunMode::Autopilot => Mode::Autopilot,
+            RunMode::Trainee => Mode::Trainee,
+            RunMode::Demo => Mode::Demo,
+        }
+    }
+}
+
+impl From<GuidanceChoice> for batch::GuidanceChoice {
+    fn from(g: GuidanceChoice) -> Self {
+        match g {
+            GuidanceChoice::Off => batch::GuidanceChoice::Off,
+            GuidanceChoice::Fixed => batch::GuidanceChoice::Fixed,
+            GuidanceChoice::Fading => batch::GuidanceChoice::Fading,
+        }
+    }
 }
 
 /// Arguments of `drivecoach run`.
@@ -102,25 +115,15 @@ struct TrialLine {
 struct Report {
     mode: RunMode,
     trials: Vec<TrialLine>,
-    success_rate: f64,
-    completed: usize,
-    cone_free: usize,
-    mean_peak_wheel_angle_deg: f64,
-    mean_rms_steering_rate_degps: f64,
-    mean_reversal_rate_per_min: f64,
-    mean_peak_lateral_accel_mps2: f64,
-    mean_rms_error_vs_expert_deg: f64,
-    total_cones_hit: u32,
+    #[serde(flatten)]
+    summary: BatchSummary,
     wall_time_s: f64,
 }
 
-fn speed_for(spec: &str, rng: &mut ChaCha8Rng) -> anyhow::Result<SpeedProfile> {
+/// The `--speed` argument: random profiles, one constant speed or a profile file.
+pub(crate) fn speed_source(spec: &str) -> anyhow::Result<SpeedSource> {
     if spec == "random" {
-        return Ok(SpeedProfile::random(
-            &RandomProfileSpec::default(),
-            MAX_TRIAL_S,
-            rng,
-        ));
+        return Ok(SpeedSource::Random(RandomProfileSpec::default()));
     }
     if let Some(kmh) = spec.strip_prefix("constant:") {
         let kmh: f64 = kmh
@@ -130,57 +133,43 @@ fn speed_for(spec: &str, rng: &mut ChaCha8Rng) -> anyhow::Result<SpeedProfile> {
             speed_mps: kmh / 3.6,
         };
         p.validate().with_context(|| format!("--speed {spec}"))?;
-        return Ok(p);
+        return Ok(SpeedSource::Given(p));
     }
     let text = std::fs::read_to_string(spec)
         .with_context(|| format!("--speed {spec}: reading the profile file"))?;
     let p: SpeedProfile = serde_json::from_str(&text)
         .with_context(|| format!("--speed {spec}: not a speed profile"))?;
     p.validate().with_context(|| format!("--speed {spec}"))?;
-    Ok(p)
+    Ok(SpeedSource::Given(p))
 }
 
-fn guidance_for(args: &RunArgs) -> GuidanceConfig {
-    let mode = match (args.mode, args.guidance) {
-        (RunMode::Autopilot, _) | (RunMode::Trainee, GuidanceChoice::Fixed) => {
-            AuthorityMode::Fixed { authority: 1.0 }
-        }
-        (RunMode::Demo, _) | (RunMode::Trainee, GuidanceChoice::Off) => AuthorityMode::Off,
-        (RunMode::Trainee, GuidanceChoice::Fading) => {
-            AuthorityMode::Fading(FadingParams::default())
-        }
-    };
-    GuidanceConfig {
-        mode,
-        ..GuidanceConfig::default()
-    }
-}
-
-fn mean(xs: impl Iterator<Item = f64>) -> f64 {
-    let (s, n) = xs.fold((0.0, 0usize), |(s, n), x| (s + x, n + 1));
-    if n == 0 { 0.0 } else { s / n as f64 }
-}
-
-/// Run it.
-pub fn run(args: RunArgs) -> anyhow::Result<()> {
-    let course = match &args.course {
+/// The `--course` argument: a course file, or the built-in slalom.
+pub(crate) fn load_course(path: Option<&PathBuf>) -> anyhow::Result<Course> {
+    Ok(match path {
         Some(path) => {
             Course::load(path).with_context(|| format!("loading course {}", path.display()))?
         }
         None => Course::default_slalom()?,
-    };
-    let model: Option<Arc<CnnModel>> = if args.expert == "cnn" {
-        Some(
-            CnnModel::load(&args.model)
-                .with_context(|| format!("loading model {}", args.model.display()))?,
-        )
-    } else if styles::by_name(&args.expert).is_none() {
+    })
+}
+
+/// Load, check and optimise the ONNX expert.
+pub(crate) fn load_model(path: &PathBuf) -> anyhow::Result<std::sync::Arc<CnnModel>> {
+    CnnModel::load(path).with_context(|| format!("loading model {}", path.display()))
+}
+
+/// Run it.
+pub fn run(args: RunArgs) -> anyhow::Result<()> {
+    let course = load_course(args.course.as_ref())?;
+    let expert = if args.expert == "cnn" {
+        ExpertSource::Cnn(load_model(&args.model)?)
+    } else if let Some(params) = styles::by_name(&args.expert) {
+        ExpertSource::Synthetic(params)
+    } else {
         bail!(
             "--expert {}: expected `cnn` or one of d1, d2, d3, d4",
             args.expert
         );
-    } else {
-        None
     };
     let driver = styles::by_name(&args.driver).with_context(|| {
         format!(
@@ -188,45 +177,31 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
             args.driver
         )
     })?;
+    let speed = speed_source(&args.speed)?;
     if let Some(out) = &args.out {
         std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     }
+    let plan = TrialPlan {
+        mode: args.mode.into(),
+        course,
+        plant: PlantParams::default(),
+        expert,
+        driver,
+        guidance: args.guidance.into(),
+        speed,
+    };
     let started = Instant::now();
     let mut lines = Vec::with_capacity(args.trials);
     for trial in 0..args.trials {
         let seed = mix_seed(args.seed, trial as u64);
-        let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let profile = speed_for(&args.speed, &mut rng)?;
-        let expert: Box<dyn Expert> = match &model {
-            Some(m) => Box::new(CnnExpert::new(m)?),
-            None => Box::new(HumanDriver::new(
-                styles::by_name(&args.expert).unwrap_or_else(|| styles::expert(0)),
-                seed,
-            )),
-        };
-        let pilot = match args.mode {
-            RunMode::Autopilot => Pilot::HandsOff,
-            RunMode::Trainee | RunMode::Demo => {
-                Pilot::Simulated(Box::new(HumanDriver::new(driver.clone(), seed ^ 1)))
-            }
-        };
-        let setup = SessionSetup {
-            mode: format!("{:?}", args.mode).to_lowercase(),
-            course: course.clone(),
-            plant: PlantParams::default(),
-            guidance: guidance_for(&args),
-            speed: SpeedControl::Profile { profile },
-            seed,
-        };
-        let session = Session::new(setup, expert, pilot)?;
         let outcome = match &args.out {
             Some(dir) => {
                 let path = dir.join(format!("trial{trial:04}.mcap"));
                 let file =
                     File::create(&path).with_context(|| format!("creating {}", path.display()))?;
-                run_trial(session, Some(Recorder::new(BufWriter::new(file))?))?
+                plan.run(seed, Some(Recorder::new(BufWriter::new(file))?))?
             }
-            None => run_trial::<std::io::Cursor<Vec<u8>>>(session, None)?,
+            None => plan.run::<std::io::Cursor<Vec<u8>>>(seed, None)?,
         };
         if !args.json {
             let m = &outcome.metrics;
@@ -249,39 +224,29 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
             metrics: outcome.metrics,
         });
     }
-    let n = lines.len().max(1) as f64;
-    let ok = |l: &&TrialLine| {
-        l.metrics.completed && l.metrics.cones_hit == 0 && l.metrics.sets_entered == 0
-    };
+    let metrics: Vec<&TrialMetrics> = lines.iter().map(|l| &l.metrics).collect();
     let report = Report {
         mode: args.mode,
-        success_rate: lines.iter().filter(ok).count() as f64 / n,
-        completed: lines.iter().filter(|l| l.metrics.completed).count(),
-        cone_free: lines.iter().filter(ok).count(),
-        mean_peak_wheel_angle_deg: mean(lines.iter().map(|l| l.metrics.peak_wheel_angle_deg)),
-        mean_rms_steering_rate_degps: mean(lines.iter().map(|l| l.metrics.rms_steering_rate_degps)),
-        mean_reversal_rate_per_min: mean(lines.iter().map(|l| l.metrics.reversal_rate_per_min)),
-        mean_peak_lateral_accel_mps2: mean(lines.iter().map(|l| l.metrics.peak_lateral_accel_mps2)),
-        mean_rms_error_vs_expert_deg: mean(lines.iter().map(|l| l.metrics.rms_error_vs_expert_deg)),
-        total_cones_hit: lines.iter().map(|l| l.metrics.cones_hit).sum(),
+        summary: BatchSummary::of(&metrics),
         wall_time_s: started.elapsed().as_secs_f64(),
         trials: lines,
     };
     if args.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {
+        let s = &report.summary;
         println!(
             "{} trials: {} completed, {} cone-free (success {:.1} %), {} cones hit; means: peak θ {:.1}°, rms θ̇ {:.1}°/s, reversals {:.1}/min, peak a_y {:.2} m/s², rms error vs expert {:.2}°; {:.2} s wall",
             report.trials.len(),
-            report.completed,
-            report.cone_free,
-            100.0 * report.success_rate,
-            report.total_cones_hit,
-            report.mean_peak_wheel_angle_deg,
-            report.mean_rms_steering_rate_degps,
-            report.mean_reversal_rate_per_min,
-            report.mean_peak_lateral_accel_mps2,
-            report.mean_rms_error_vs_expert_deg,
+            s.completed,
+            s.cone_free,
+            100.0 * s.success_rate,
+            s.total_cones_hit,
+            s.mean_peak_wheel_angle_deg,
+            s.mean_rms_steering_rate_degps,
+            s.mean_reversal_rate_per_min,
+            s.mean_peak_lateral_accel_mps2,
+            s.mean_rms_error_vs_expert_deg,
             report.wall_time_s
         );
     }

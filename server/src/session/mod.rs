@@ -3,6 +3,7 @@
 //!
 //! `step` is pure; recording and transport are done by the caller.
 
+pub mod batch;
 pub mod live;
 pub mod messages;
 pub mod metrics;
