@@ -5,6 +5,7 @@ mod course;
 mod dagger;
 mod dataset;
 mod eval_model;
+mod report;
 mod run;
 
 use std::process::ExitCode;
@@ -35,6 +36,8 @@ pub enum Command {
     EvalModel(eval_model::EvalArgs),
     /// Automated trials faster than real time (autopilot, simulated trainee, demo).
     Run(run::RunArgs),
+    /// The evaluation report: the paper's trials and figures, many trials, smoothness vs the experts, the simulated novice.
+    Report(report::ReportArgs),
 }
 
 /// Parse the command line and run; errors are printed with their causes.
@@ -46,6 +49,7 @@ pub fn main() -> ExitCode {
         Command::Dagger(args) => dagger::run(args),
         Command::EvalModel(args) => eval_model::run(args),
         Command::Run(args) => run::run(args),
+        Command::Report(args) => report::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

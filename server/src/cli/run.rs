@@ -154,7 +154,7 @@ pub(crate) fn load_course(path: Option<&PathBuf>) -> anyhow::Result<Course> {
 }
 
 /// Load, check and optimise the ONNX expert.
-pub(crate) fn load_model(path: &PathBuf) -> anyhow::Result<std::sync::Arc<CnnModel>> {
+pub(crate) fn load_model(path: &std::path::Path) -> anyhow::Result<std::sync::Arc<CnnModel>> {
     CnnModel::load(path).with_context(|| format!("loading model {}", path.display()))
 }
 

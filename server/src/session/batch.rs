@@ -297,7 +297,7 @@ impl BatchSummary {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::expert::styles;
 
