@@ -52,6 +52,10 @@ pub struct PlotError {
 
 type Drawn = Result<(), Box<dyn std::error::Error + Send + Sync>>;
 type Area<'a> = DrawingArea<BitMapBackend<'a>, Shift>;
+/// One line of a chart: legend label, style, points.
+type Series = (String, ShapeStyle, Vec<(f64, f64)>);
+/// A figure: draws itself from the evaluation into a file.
+type Figure = fn(&Path, &Evaluation) -> Result<(), PlotError>;
 
 fn register() -> Result<(), String> {
     register_font(FONT_FAMILY, FontStyle::Normal, FONT_TTF)
@@ -93,7 +97,7 @@ fn time_panel(
     area: &Area<'_>,
     caption: &str,
     y_desc: &str,
-    series: &[(String, ShapeStyle, Vec<(f64, f64)>)],
+    series: &[Series],
     legend: bool,
 ) -> Drawn {
     let points = || series.iter().flat_map(|(_, _, p)| p.iter());
@@ -360,8 +364,7 @@ pub fn fig11_12(path: &Path, eval: &Evaluation) -> Result<(), PlotError> {
 
 /// Draw every figure into `dir`; returns the files written.
 pub fn draw_all(dir: &Path, eval: &Evaluation) -> Result<Vec<PathBuf>, PlotError> {
-    let figures: [(&str, fn(&Path, &Evaluation) -> Result<(), PlotError>); 3] =
-        [(FIG08, fig08), (FIG09_10, fig09_10), (FIG11_12, fig11_12)];
+    let figures: [(&str, Figure); 3] = [(FIG08, fig08), (FIG09_10, fig09_10), (FIG11_12, fig11_12)];
     let mut written = Vec::with_capacity(figures.len());
     for (name, f) in figures {
         let path = dir.join(name);
