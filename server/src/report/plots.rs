@@ -306,7 +306,6 @@ pub fn fig09_10(path: &Path, eval: &Evaluation) -> Result<(), PlotError> {
         let plot_w = f64::from(FIGURE_SIZE_PX.0.saturating_sub(110));
         let px_per_m = plot_w / (x.end - x.start).max(1e-3);
         let cone_px = ((course.cone_radius_m * px_per_m).round() as i32).max(3);
-        course_layer(&mut chart, course, cone_px)?;
         for (i, ticks) in eval.paper_ticks.iter().enumerate() {
             let style = trial_style(i);
             let points = ticks.iter().map(|t| (t.car.x_m, t.car.y_m));
@@ -319,6 +318,8 @@ pub fn fig09_10(path: &Path, eval: &Evaluation) -> Result<(), PlotError> {
                     .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], style));
             }
         }
+        // The course on top, so cones stay visible under many paths.
+        course_layer(&mut chart, course, cone_px)?;
         chart
             .configure_series_labels()
             .position(SeriesLabelPosition::LowerRight)
