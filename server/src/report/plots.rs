@@ -318,6 +318,23 @@ pub fn fig09_10(path: &Path, eval: &Evaluation) -> Result<(), PlotError> {
                     .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], style));
             }
         }
+        // One expert's path on the first trace, for comparison (paper fig. 9).
+        if let Some((name, ticks)) = eval
+            .expert_ticks
+            .first()
+            .and_then(|(name, runs)| runs.first().map(|t| (name, t)))
+        {
+            let style = BLACK.stroke_width(3);
+            let points = ticks.iter().map(|t| (t.car.x_m, t.car.y_m));
+            chart
+                .draw_series(
+                    inside(points, &x, &y)
+                        .into_iter()
+                        .map(|p| PathElement::new(p, style)),
+                )?
+                .label(format!("expert {name}, trace 0"))
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], style));
+        }
         // The course on top, so cones stay visible under many paths.
         course_layer(&mut chart, course, cone_px)?;
         chart

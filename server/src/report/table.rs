@@ -14,7 +14,7 @@ pub const FIGURES: [(&str, &str); 3] = [
     ),
     (
         super::plots::FIG09_10,
-        "Paths of the paper trials with the cone sets and road edges (paper figs. 9–10; paths more than half a road width off the road are cut at the border)",
+        "Paths of the paper trials with the cone sets and road edges, and expert d1 on trace 0 in black (paper figs. 9–10; paths more than half a road width off the road are cut at the border)",
     ),
     (
         super::plots::FIG11_12,
