@@ -3,8 +3,8 @@
 #   models/train/make_model.sh   # demos + DAgger rounds (Rust) -> train (JAX) -> models/expert.onnx -> fixtures
 # Environment overrides:
 #   DATA=out/dataset  MANEUVERS=573  DATASET_SEED=1  SKIP_DATASET=1 (reuse DATA as it is)
-#   DAGGER_ROUNDS=2  ROLLOUTS=200  DAGGER_EPOCHS=6  DAGGER_BATCH=32   (interim models, out/dagger_round*.onnx)
-#   EPOCHS=18 BATCH=4 SEED=0 DENSE=64,32  PYTHON=python3  OUT=models/expert.onnx
+#   DAGGER_ROUNDS=1  ROLLOUTS=200  DAGGER_EPOCHS=6  DAGGER_BATCH=32   (interim models, out/dagger_round*.onnx)
+#   EPOCHS=6 BATCH=32 SEED=0 DENSE=64,32  PYTHON=python3  OUT=models/expert.onnx
 # Steps:
 #   1. python3 -m venv .venv (repo root) if absent; pip install -r models/train/requirements.txt
 #   2. drivecoach dataset --out $DATA (573 demonstrations with disturbed hands, label = intended angle)
@@ -19,12 +19,12 @@ cd "$ROOT"
 DATA="${DATA:-out/dataset}"
 MANEUVERS="${MANEUVERS:-573}"
 DATASET_SEED="${DATASET_SEED:-1}"
-EPOCHS="${EPOCHS:-18}"
-BATCH="${BATCH:-4}"
+EPOCHS="${EPOCHS:-6}"
+BATCH="${BATCH:-32}"
 SEED="${SEED:-0}"
 DENSE="${DENSE:-64,32}"
 OUT="${OUT:-models/expert.onnx}"
-DAGGER_ROUNDS="${DAGGER_ROUNDS:-2}"
+DAGGER_ROUNDS="${DAGGER_ROUNDS:-1}"
 ROLLOUTS="${ROLLOUTS:-200}"
 DAGGER_EPOCHS="${DAGGER_EPOCHS:-6}"
 DAGGER_BATCH="${DAGGER_BATCH:-32}"
