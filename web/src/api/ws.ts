@@ -1,0 +1,134 @@
+//! A WebSocket that reconnects with exponential backoff and reports its
+//! state for the connection badge. Messages are parsed JSON; an `error`
+//! frame from the server is surfaced like any other message so the page can
+//! show it in words.
+
+import { backoffDelay } from '../lib/backoff';
+
+export type ConnState =
+  | { kind: 'connecting'; attempt: number }
+  | { kind: 'open' }
+  | { kind: 'waiting'; attempt: number; retry_in_ms: number; reason: string }
+  | { kind: 'closed'; reason: string };
+
+export interface SocketOptions {
+  /** Called with every parsed message. */
+  onMessage: (msg: unknown) => void;
+  onState: (s: ConnState) => void;
+  /** Called after every (re)connect, e.g. to resend the current state. */
+  onOpen?: () => void;
+  base_ms?: number;
+  max_ms?: number;
+}
+
+/** Close codes after which reconnecting cannot help. */
+const FINAL_CLOSE_CODES = new Set([1000, 1008, 4000, 4001, 4003, 4004, 4404, 4409, 4410]);
+
+export class ReconnectingSocket {
+  private ws: WebSocket | null = null;
+  private attempt = 0;
+  private timer: ReturnType<typeof setTimeout> | null = null;
+  private stopped = false;
+
+  constructor(
+    private readonly url: () => string,
+    private readonly o: SocketOptions,
+  ) {
+    this.connect();
+  }
+
+  get isOpen(): boolean {
+    return this.ws?.readyState === WebSocket.OPEN;
+  }
+
+  send(msg: unknown): boolean {
+    if (!this.ws || this.ws.readyState !== WebSocket.OPEN) return false;
+    this.ws.send(JSON.stringify(msg));
+    return true;
+  }
+
+  /** Closes for good (no reconnect). */
+  close(reason = 'closed'): void {
+    this.stopped = true;
+    if (this.timer) clearTimeout(this.timer);
+    this.timer = null;
+    if (this.ws && this.ws.readyState <= WebSocket.OPEN) this.ws.close(1000, reason);
+    this.ws = null;
+    this.o.onState({ kind: 'closed', reason });
+  }
+
+  private connect(): void {
+    if (this.stopped) return;
+    this.o.onState({ kind: 'connecting', attempt: this.attempt });
+    let ws: WebSocket;
+    try {
+      ws = new WebSocket(this.url());
+    } catch (e) {
+      this.o.onState({ kind: 'closed', reason: `bad WebSocket address: ${String(e)}` });
+      return;
+    }
+    this.ws = ws;
+    ws.onopen = () => {
+      this.attempt = 0;
+      this.o.onState({ kind: 'open' });
+      this.o.onOpen?.();
+    };
+    ws.onmessage = (ev) => {
+      if (typeof ev.data !== 'string') return;
+      let msg: unknown;
+      try {
+        msg = JSON.parse(ev.data);
+      } catch {
+        this.o.onMessage({ type: 'error', code: 'bad_frame', message: 'The server sent a frame that is not JSON' });
+        return;
+      }
+      this.o.onMessage(msg);
+    };
+    ws.onclose = (ev) => {
+      if (this.ws !== ws || this.stopped) return;
+      this.ws = null;
+      const reason = ev.reason || describeClose(ev.code);
+      if (FINAL_CLOSE_CODES.has(ev.code)) {
+        this.stopped = true;
+        this.o.onState({ kind: 'closed', reason });
+        return;
+      }
+      const retry_in_ms = backoffDelay(this.attempt, { base_ms: this.o.base_ms ?? 250, max_ms: this.o.max_ms ?? 8000 });
+      this.attempt++;
+      this.o.onState({ kind: 'waiting', attempt: this.attempt, retry_in_ms, reason });
+      this.timer = setTimeout(() => this.connect(), retry_in_ms);
+    };
+  }
+}
+
+function describeClose(code: number): string {
+  switch (code) {
+    case 1000:
+      return 'closed by the server';
+    case 1001:
+      return 'the server is going away';
+    case 1006:
+      return 'connection lost';
+    case 1008:
+      return 'refused by the server (policy)';
+    case 1009:
+      return 'message too big';
+    case 1011:
+      return 'server error';
+    default:
+      return `closed (code ${code})`;
+  }
+}
+
+export function connLabel(s: ConnState): string {
+  switch (s.kind) {
+    case 'connecting':
+      return s.attempt === 0 ? 'connecting…' : `reconnecting (attempt ${s.attempt + 1})…`;
+    case 'open':
+      return 'connected';
+    case 'waiting':
+      return `${s.reason}; retrying in ${(s.retry_in_ms / 1000).toFixed(1)} s`;
+    case 'closed':
+      return `disconnected: ${s.reason}`;
+  }
+}

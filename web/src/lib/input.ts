@@ -1,0 +1,155 @@
+//! The driver's controls, merged from keyboard, pointer drag on the wheel
+//! widget and a gamepad or wheel (Gamepad API). Whichever device moved last
+//! steers. Produces the `input` message the server expects each tick.
+
+import { applyAxisCalibration, applyPedalCalibration, type AxisCalibration, type PedalCalibration, DEFAULT_STEER } from './calibration';
+import { clamp, radFromDeg } from './units';
+
+export type SteerSource = 'keyboard' | 'pointer' | 'gamepad' | 'hands_off';
+
+export interface InputMessage {
+  type: 'input';
+  hand_angle_rad?: number | null;
+  steer_axis?: number;
+  throttle: number;
+  brake: number;
+}
+
+/** Keyboard steering: hand angle rate while a key is held, and the self-centring rate. */
+export const KEY_STEER_RATE_RADPS = radFromDeg(240);
+export const KEY_CENTRE_RATE_RADPS = radFromDeg(360);
+/** Furthest the keyboard or pointer may turn the hand (the wheel's lock is ±450°). */
+export const HAND_LIMIT_RAD = radFromDeg(450);
+/** Pedal ramp for keys: 0 → 1 in this time, s. */
+export const KEY_PEDAL_RAMP_S = 0.3;
+/** A gamepad axis must move this far from its last value to take over steering. */
+const GAMEPAD_TAKEOVER = 0.04;
+
+export interface GamepadSetup {
+  steer: AxisCalibration;
+  throttle: PedalCalibration | null;
+  brake: PedalCalibration | null;
+}
+
+export const DEFAULT_GAMEPAD: GamepadSetup = { steer: DEFAULT_STEER, throttle: null, brake: null };
+
+const KEYS_LEFT = new Set(['ArrowLeft', 'KeyA']);
+const KEYS_RIGHT = new Set(['ArrowRight', 'KeyD']);
+const KEYS_THROTTLE = new Set(['ArrowUp', 'KeyW']);
+const KEYS_BRAKE = new Set(['ArrowDown', 'KeyS']);
+
+export class DriverControls {
+  source: SteerSource = 'keyboard';
+  /** Hand angle for keyboard and pointer, rad, positive = left. */
+  handAngle = 0;
+  throttle = 0;
+  brake = 0;
+  /** Normalised steering from the gamepad, positive = left. */
+  steerAxis = 0;
+  gamepad: GamepadSetup = DEFAULT_GAMEPAD;
+  gamepadIndex: number | null = null;
+  private readonly held = new Set<string>();
+  private lastPadSteer: number | null = null;
+  private padPedals = false;
+
+  keyDown(code: string): boolean {
+    if (![KEYS_LEFT, KEYS_RIGHT, KEYS_THROTTLE, KEYS_BRAKE].some((s) => s.has(code))) return false;
+    this.held.add(code);
+    if (KEYS_LEFT.has(code) || KEYS_RIGHT.has(code)) this.source = 'keyboard';
+    if (KEYS_THROTTLE.has(code) || KEYS_BRAKE.has(code)) this.padPedals = false;
+    return true;
+  }
+
+  keyUp(code: string): void {
+    this.held.delete(code);
+  }
+
+  releaseAll(): void {
+    this.held.clear();
+  }
+
+  /** Pointer drag sets the hand directly. */
+  setPointerAngle(rad: number): void {
+    this.source = 'pointer';
+    this.handAngle = clamp(rad, -HAND_LIMIT_RAD, HAND_LIMIT_RAD);
+  }
+
+  /** Makes the gamepad the steering device (after calibration). */
+  useGamepad(index: number, setup: GamepadSetup): void {
+    this.gamepadIndex = index;
+    this.gamepad = setup;
+    this.source = 'gamepad';
+    this.lastPadSteer = null;
+  }
+
+  setHandsOff(off: boolean): void {
+    this.source = off ? 'hands_off' : 'keyboard';
+  }
+
+  /** Advances key ramps by `dt_s` and reads the gamepad (`pads` from `navigator.getGamepads()`). */
+  update(dt_s: number, pads: ReadonlyArray<Gamepad | null>): void {
+    const has = (s: Set<string>) => [...s].some((k) => this.held.has(k));
+    const left = has(KEYS_LEFT);
+    const right = has(KEYS_RIGHT);
+    if (this.source === 'keyboard') {
+      if (left !== right) {
+        this.handAngle = clamp(this.handAngle + (left ? 1 : -1) * KEY_STEER_RATE_RADPS * dt_s, -HAND_LIMIT_RAD, HAND_LIMIT_RAD);
+      } else if (!left && !right) {
+        const step = KEY_CENTRE_RATE_RADPS * dt_s;
+        this.handAngle = Math.abs(this.handAngle) <= step ? 0 : this.handAngle - Math.sign(this.handAngle) * step;
+      }
+    }
+    const ramp = dt_s / KEY_PEDAL_RAMP_S;
+    if (!this.padPedals) {
+      this.throttle = clamp(this.throttle + (has(KEYS_THROTTLE) ? ramp : -2 * ramp), 0, 1);
+      this.brake = clamp(this.brake + (has(KEYS_BRAKE) ? ramp : -2 * ramp), 0, 1);
+    }
+    this.readGamepad(pads);
+  }
+
+  private readGamepad(pads: ReadonlyArray<Gamepad | null>): void {
+    const pad = this.gamepadIndex != null ? pads[this.gamepadIndex] : pads.find((p) => p != null && p.connected);
+    if (!pad) {
+      if (this.source === 'gamepad') this.source = 'keyboard';
+      this.lastPadSteer = null;
+      return;
+    }
+    this.gamepadIndex = pad.index;
+    const raw = pad.axes[this.gamepad.steer.axis];
+    if (raw !== undefined) {
+      const v = applyAxisCalibration(this.gamepad.steer, raw);
+      if (this.lastPadSteer == null) this.lastPadSteer = v;
+      else if (Math.abs(v - this.lastPadSteer) > GAMEPAD_TAKEOVER) this.source = 'gamepad';
+      if (this.source === 'gamepad') this.lastPadSteer = v;
+      this.steerAxis = v;
+    }
+    const t = this.pedal(pad, this.gamepad.throttle, 7);
+    const b = this.pedal(pad, this.gamepad.brake, 6);
+    if (t > 0.02 || b > 0.02) this.padPedals = true;
+    if (this.padPedals) {
+      this.throttle = t;
+      this.brake = b;
+    }
+  }
+
+  private pedal(pad: Gamepad, cal: PedalCalibration | null, standardButton: number): number {
+    if (cal) {
+      const raw = pad.axes[cal.axis];
+      return raw === undefined ? 0 : applyPedalCalibration(cal, raw);
+    }
+    return pad.mapping === 'standard' ? clamp(pad.buttons[standardButton]?.value ?? 0, 0, 1) : 0;
+  }
+
+  /** The message for this tick. */
+  message(): InputMessage {
+    const pedals = { throttle: this.throttle, brake: this.brake };
+    switch (this.source) {
+      case 'gamepad':
+        return { type: 'input', steer_axis: clamp(this.steerAxis, -1, 1), ...pedals };
+      case 'hands_off':
+        return { type: 'input', hand_angle_rad: null, ...pedals };
+      default:
+        return { type: 'input', hand_angle_rad: this.handAngle, ...pedals };
+    }
+  }
+}

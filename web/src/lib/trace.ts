@@ -1,0 +1,87 @@
+//! A session's ticks as columns for plotting (seconds, degrees, km/h at
+//! this edge), plus its events with their times.
+
+import type { Event as RunEvent, TickRecord } from '../api/types';
+import { degFromRad, kmhFromMps } from './units';
+
+export interface TraceColumns {
+  t_s: number[];
+  x_m: number[];
+  y_m: number[];
+  wheel_deg: number[];
+  hand_deg: Array<number | null>;
+  expert_deg: Array<number | null>;
+  speed_kmh: number[];
+  speed_cmd_kmh: Array<number | null>;
+  torque_nm: number[];
+  authority: number[];
+  lat_accel_mps2: number[];
+}
+
+export interface TimedEvent {
+  t_s: number;
+  event: RunEvent;
+}
+
+export function columns(ticks: readonly TickRecord[]): TraceColumns {
+  const c: TraceColumns = { t_s: [], x_m: [], y_m: [], wheel_deg: [], hand_deg: [], expert_deg: [], speed_kmh: [], speed_cmd_kmh: [], torque_nm: [], authority: [], lat_accel_mps2: [] };
+  for (const t of ticks) {
+    c.t_s.push(t.time_s);
+    c.x_m.push(t.car.x_m);
+    c.y_m.push(t.car.y_m);
+    c.wheel_deg.push(degFromRad(t.wheel.angle_rad));
+    c.hand_deg.push(t.input.hand_angle_rad == null ? null : degFromRad(t.input.hand_angle_rad));
+    c.expert_deg.push(t.expert_angle_rad == null ? null : degFromRad(t.expert_angle_rad));
+    c.speed_kmh.push(kmhFromMps(t.car.speed_mps));
+    c.speed_cmd_kmh.push(t.input.speed_command_mps == null ? null : kmhFromMps(t.input.speed_command_mps));
+    c.torque_nm.push(t.wheel.guidance_torque_nm);
+    c.authority.push(t.authority);
+    c.lat_accel_mps2.push(t.car.lateral_accel_mps2);
+  }
+  return c;
+}
+
+export function timedEvents(ticks: readonly TickRecord[]): TimedEvent[] {
+  const out: TimedEvent[] = [];
+  for (const t of ticks) for (const event of t.events) out.push({ t_s: t.time_s, event });
+  return out;
+}
+
+/**
+ * The path as a function of x for an x-axis plot: keeps the ticks where x
+ * does not go back (the car only drives forward along the course; a stop
+ * repeats x and is dropped), so the points stay in path order.
+ */
+export function forwardPath(x: readonly number[], y: readonly number[]): [number[], number[]] {
+  const xs: number[] = [];
+  const ys: number[] = [];
+  let last = -Infinity;
+  for (let i = 0; i < x.length; i++) {
+    const xi = x[i]!;
+    if (xi > last) {
+      xs.push(xi);
+      ys.push(y[i]!);
+      last = xi;
+    }
+  }
+  return [xs, ys];
+}
+
+export function eventLabel(e: RunEvent): string {
+  switch (e.kind) {
+    case 'cone_hit':
+      return `cone ${e.cone} hit${e.set != null ? ` (set ${e.set + 1})` : ''}`;
+    case 'set_entered':
+      return `entered set ${e.set + 1}`;
+    case 'off_road':
+      return 'off road';
+    case 'finished':
+      return 'finish line';
+    case 'watchdog':
+      return `watchdog: ${e.state}`;
+    case 'control':
+      return e.command;
+    default:
+      return (e as { kind: string }).kind;
+  }
+}

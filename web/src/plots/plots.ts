@@ -1,0 +1,155 @@
+//! uPlot charts of a session: the path through the cone sets (paper
+//! Figs. 9–10), driver vs expert steering (Fig. 8), speed (Fig. 11),
+//! guidance torque and authority; events are drawn as markers on every time
+//! axis.
+
+import uPlot from 'uplot';
+import { courseCones, type CourseDef } from '../lib/course';
+import type { TimedEvent, TraceColumns } from '../lib/trace';
+import { eventLabel, forwardPath } from '../lib/trace';
+
+const AXIS = { stroke: '#8b96a3', grid: { stroke: '#2c343f', width: 1 }, ticks: { stroke: '#2c343f' } };
+const COLORS = { driver: '#58a6ff', expert: '#3fb950', hand: '#8b96a3', speed: '#f0b429', cmd: '#8b96a3', torque: '#ff7b72', authority: '#d2a8ff' };
+
+export interface Chart {
+  plot: uPlot;
+  dispose: () => void;
+}
+
+function eventColor(e: TimedEvent): string {
+  switch (e.event.kind) {
+    case 'cone_hit':
+      return '#f85149';
+    case 'watchdog':
+      return '#f0b429';
+    case 'finished':
+      return '#3fb950';
+    default:
+      return '#8b96a3';
+  }
+}
+
+/** Vertical lines at event times (cone hits, watchdog, control commands). */
+function eventMarkers(events: readonly TimedEvent[]): uPlot.Plugin {
+  return {
+    hooks: {
+      draw: (u: uPlot) => {
+        const c = u.ctx;
+        const { top, height } = u.bbox;
+        c.save();
+        c.lineWidth = 1 * devicePixelRatio;
+        c.font = `${10 * devicePixelRatio}px system-ui, sans-serif`;
+        for (const e of events) {
+          if (e.event.kind === 'set_entered' && events.length > 40) continue;
+          const x = u.valToPos(e.t_s, 'x', true);
+          if (!Number.isFinite(x)) continue;
+          c.strokeStyle = eventColor(e);
+          c.fillStyle = c.strokeStyle;
+          c.setLineDash([4 * devicePixelRatio, 3 * devicePixelRatio]);
+          c.beginPath();
+          c.moveTo(x, top);
+          c.lineTo(x, top + height);
+          c.stroke();
+          c.setLineDash([]);
+          c.save();
+          c.translate(x + 3 * devicePixelRatio, top + 4 * devicePixelRatio);
+          c.rotate(Math.PI / 2);
+          c.fillText(eventLabel(e.event), 0, 0);
+          c.restore();
+        }
+        c.restore();
+      },
+    },
+  };
+}
+
+function responsive(el: HTMLElement, plot: uPlot, height: number): () => void {
+  const ro = new ResizeObserver(() => plot.setSize({ width: Math.max(200, el.clientWidth - 16), height }));
+  ro.observe(el);
+  return () => {
+    ro.disconnect();
+    plot.destroy();
+  };
+}
+
+function make(el: HTMLElement, opts: Omit<uPlot.Options, 'width' | 'height'>, data: uPlot.AlignedData, height = 260): Chart {
+  const plot = new uPlot({ width: Math.max(200, el.clientWidth - 16), height, ...opts }, data, el);
+  return { plot, dispose: responsive(el, plot, height) };
+}
+
+/** Time-series chart with event markers. */
+export function timeChart(
+  el: HTMLElement,
+  t: number[],
+  series: Array<{ label: string; values: Array<number | null>; stroke: string; scale?: string; dash?: number[] }>,
+  events: readonly TimedEvent[],
+  yLabel: string,
+  y2Label?: string,
+): Chart {
+  const axes: uPlot.Axis[] = [{ ...AXIS, label: 'time, s' }, { ...AXIS, label: yLabel, scale: 'y' }];
+  if (y2Label) axes.push({ ...AXIS, label: y2Label, scale: 'y2', side: 1, grid: { show: false } });
+  return make(
+    el,
+    {
+      scales: { x: { time: false }, y: {}, ...(y2Label ? { y2: { range: [0, 1.05] } } : {}) },
+      axes,
+      series: [{ label: 't, s' }, ...series.map((s) => ({ label: s.label, stroke: s.stroke, width: 1.5, scale: s.scale ?? 'y', dash: s.dash, spanGaps: false }))],
+      plugins: [eventMarkers(events)],
+      legend: { live: true },
+      cursor: { sync: { key: 'review-time' } },
+    },
+    [t, ...series.map((s) => s.values)] as uPlot.AlignedData,
+  );
+}
+
+/** The path from above: y (left) against x (along the course), with the road, cone sets and hit cones. */
+export function pathChart(el: HTMLElement, course: CourseDef, cols: TraceColumns, hitCones: ReadonlySet<number>): Chart {
+  const [xs, ys] = forwardPath(cols.x_m, cols.y_m);
+  const cones = courseCones(course);
+  const road = course.road;
+  const drawCourse: uPlot.Plugin = {
+    hooks: {
+      drawAxes: (u: uPlot) => {
+        const c = u.ctx;
+        const X = (v: number) => u.valToPos(v, 'x', true);
+        const Y = (v: number) => u.valToPos(v, 'y', true);
+        c.save();
+        c.beginPath();
+        c.rect(u.bbox.left, u.bbox.top, u.bbox.width, u.bbox.height);
+        c.clip();
+        c.fillStyle = 'rgba(120,130,140,0.18)';
+        c.fillRect(X(road.x_start_m), Y(road.y_max_m), X(road.x_end_m) - X(road.x_start_m), Y(road.y_min_m) - Y(road.y_max_m));
+        c.fillStyle = 'rgba(255,140,0,0.2)';
+        for (const s of course.cone_sets) c.fillRect(X(s.x_start_m), Y(s.y_max_m), X(s.x_end_m) - X(s.x_start_m), Y(s.y_min_m) - Y(s.y_max_m));
+        c.strokeStyle = '#3fb950';
+        c.lineWidth = 2 * devicePixelRatio;
+        c.beginPath();
+        c.moveTo(X(course.finish_x_m), Y(road.y_min_m));
+        c.lineTo(X(course.finish_x_m), Y(road.y_max_m));
+        c.stroke();
+        cones.forEach((cone, i) => {
+          const hit = hitCones.has(i);
+          c.fillStyle = hit ? '#f85149' : '#ff8c1a';
+          c.beginPath();
+          c.arc(X(cone.x_m), Y(cone.y_m), (hit ? 4.5 : 2.5) * devicePixelRatio, 0, Math.PI * 2);
+          c.fill();
+        });
+        c.restore();
+      },
+    },
+  };
+  return make(
+    el,
+    {
+      scales: { x: { time: false, range: [road.x_start_m, road.x_end_m] }, y: { range: [road.y_min_m - 0.5, road.y_max_m + 0.5] } },
+      axes: [{ ...AXIS, label: 'x along the course, m' }, { ...AXIS, label: 'y (left), m' }],
+      series: [{ label: 'x, m' }, { label: 'path y, m', stroke: COLORS.driver, width: 2 }],
+      plugins: [drawCourse],
+      legend: { live: true },
+    },
+    [xs, ys],
+    240,
+  );
+}
+
+export { COLORS };

@@ -1,0 +1,46 @@
+//! The numbers over the scene: speed, lap time, cone hits, mode, authority,
+//! and the session state banner.
+
+import { h } from '../../lib/dom';
+import { fmt, formatLapTime, kmhFromMps } from '../../lib/units';
+
+export class Hud {
+  readonly el: HTMLElement;
+  readonly banner: HTMLElement;
+  private readonly speed = h('div', { class: 'v big', 'data-k': 'speed' }, '0');
+  private readonly lap = h('div', { class: 'v', 'data-k': 'lap' }, '0:00.0');
+  private readonly cones = h('div', { class: 'v', 'data-k': 'cones' }, '0');
+  private readonly mode = h('div', { class: 'v', 'data-k': 'mode' }, '–');
+  private readonly authority = h('div', { class: 'v', 'data-k': 'authority' }, '–');
+  private readonly authorityBar = h('div', { style: 'width:0%' });
+  private readonly bannerText = h('span');
+  private readonly bannerSub = h('small');
+
+  constructor(mode: string) {
+    const cell = (k: string, v: HTMLElement, extra?: HTMLElement) => h('div', null, h('div', { class: 'k' }, k), v, extra);
+    this.mode.textContent = mode;
+    this.el = h('div', { class: 'hud', 'aria-live': 'off' },
+      cell('km/h', this.speed),
+      cell('lap', this.lap),
+      cell('cones hit', this.cones),
+      cell('mode', this.mode),
+      cell('authority', this.authority, h('div', { class: 'authority' }, this.authorityBar)),
+    );
+    this.banner = h('div', { class: 'state-banner' }, this.bannerText, this.bannerSub);
+  }
+
+  update(v: { speed_mps: number; lap_time_s: number; cones_hit: number; authority: number }): void {
+    this.speed.textContent = fmt(kmhFromMps(v.speed_mps), 0);
+    this.lap.textContent = formatLapTime(v.lap_time_s);
+    this.cones.textContent = String(v.cones_hit);
+    this.cones.style.color = v.cones_hit > 0 ? 'var(--red)' : '';
+    this.authority.textContent = fmt(v.authority, 2);
+    this.authorityBar.style.width = `${Math.round(Math.max(0, Math.min(1, v.authority)) * 100)}%`;
+  }
+
+  setBanner(text: string | null, sub = ''): void {
+    this.banner.hidden = text == null;
+    this.bannerText.textContent = text ?? '';
+    this.bannerSub.textContent = sub;
+  }
+}

@@ -1,0 +1,329 @@
+//! Driving a session: the followed top-down scene, the wheel widget, the
+//! HUD; keyboard, pointer and gamepad input sent at 30 Hz over the session's
+//! WebSocket; rumble scaled to the guidance torque; start/pause/reset/finish
+//! and the end-of-run summary.
+
+import { api, errorText, wsUrl } from '../../api/client';
+import { resolveCourse } from '../../api/courses';
+import type { Event as RunEvent, ServerMsg, SessionInfo, SummaryRecord, TickRecord } from '../../api/types';
+import { ReconnectingSocket, connLabel, type ConnState } from '../../api/ws';
+import type { CourseDef } from '../../lib/course';
+import { h, errorBox } from '../../lib/dom';
+import { rumbleFor } from '../../lib/haptics';
+import { DriverControls } from '../../lib/input';
+import { FrameInterpolator, type Pose } from '../../lib/interp';
+import { degFromRad, fmt } from '../../lib/units';
+import { SceneRenderer } from '../../render/scene';
+import { WheelRenderer } from '../../render/wheel';
+import type { Cleanup } from '../../router';
+import { gamepadPanel, connectedPads, setupFor } from './calibrate';
+import { Hud } from './hud';
+import { summaryDialog } from './summary';
+
+/** Input is sent every control tick. */
+const INPUT_PERIOD_MS = 1000 / 30;
+/** Default torque limit (DESIGN.md) when the settings do not say. */
+const DEFAULT_TORQUE_MAX_NM = 3;
+
+export function poseOf(t: TickRecord): Pose {
+  return {
+    x_m: t.car.x_m,
+    y_m: t.car.y_m,
+    heading_rad: t.car.heading_rad,
+    wheel_angle_rad: t.wheel.angle_rad,
+    hand_angle_rad: t.input.hand_angle_rad ?? null,
+    expert_angle_rad: t.expert_angle_rad ?? null,
+    guidance_torque_nm: t.wheel.guidance_torque_nm,
+    speed_mps: t.car.speed_mps,
+  };
+}
+
+export function torqueMaxOf(settings: unknown): number {
+  const v = (settings as { guidance?: { envelope?: { torque_max_nm?: unknown } } } | null)?.guidance?.envelope?.torque_max_nm;
+  return typeof v === 'number' && v > 0 ? v : DEFAULT_TORQUE_MAX_NM;
+}
+
+export async function sessionView(root: HTMLElement, id: string): Promise<Cleanup | void> {
+  let info: SessionInfo;
+  try {
+    info = await api<SessionInfo>(`/api/sessions/${encodeURIComponent(id)}`);
+  } catch (e) {
+    root.append(h('h1', null, 'Drive'), errorBox(`Could not open session ${id}: ${errorText(e)}`), h('p', null, h('a', { href: '#/drive' }, 'Set up a new session')));
+    return;
+  }
+  if (!info.live || info.state === 'finished' || info.state === 'aborted') {
+    root.append(h('h1', null, 'Drive'), h('p', null, `This session is ${info.state}. `, h('a', { href: `#/sessions/${id}` }, 'Open its review'), ' or ', h('a', { href: '#/drive' }, 'drive a new one'), '.'));
+    return;
+  }
+  let course: CourseDef;
+  try {
+    course = await resolveCourse(info.course, info.settings);
+  } catch (e) {
+    root.append(errorBox(`Could not load the course: ${errorText(e)}`));
+    return;
+  }
+  const torqueMax = torqueMaxOf(info.settings);
+
+  // --- DOM
+  const sceneCanvas = h('canvas', { class: 'scene', 'aria-label': 'top-down view of the course and the car' });
+  const wheelCanvas = h('canvas', { class: 'wheel-canvas', 'aria-label': 'steering wheel' });
+  const hud = new Hud(info.mode);
+  const conn = h('span', { class: 'conn connecting', 'data-conn': 'connecting' }, 'connecting…');
+  const btn = (label: string, cls: string, command: string) =>
+    h('button', { type: 'button', class: cls, 'data-command': command, onclick: () => control(command) }, label);
+  const startBtn = btn('Start', 'primary', 'start');
+  const pauseBtn = btn('Pause', '', 'pause');
+  const resetBtn = btn('Reset', '', 'reset');
+  const finishBtn = btn('Finish', 'danger', 'finish');
+  const handsOff = h('input', { type: 'checkbox', name: 'hands_off' });
+  const source = h('span', { class: 'badge', 'data-k': 'source' }, 'keyboard');
+  const messages = h('div', { class: 'toast' });
+  const read = {
+    wheel: h('dd', { 'data-k': 'wheel' }, '0'),
+    hand: h('dd', { 'data-k': 'hand' }, '–'),
+    expert: h('dd', { 'data-k': 'expert' }, '–'),
+    torque: h('dd', { 'data-k': 'torque' }, '0'),
+    throttle: h('dd', { 'data-k': 'throttle' }, '0'),
+    brake: h('dd', { 'data-k': 'brake' }, '0'),
+  };
+  const pad = gamepadPanel((p, s) => controls.useGamepad(p.index, s));
+
+  root.append(
+    h('div', { class: 'controls' },
+      h('strong', null, `${info.trainee} · ${info.course}`),
+      startBtn, pauseBtn, resetBtn, finishBtn,
+      h('label', { style: 'flex-direction:row;align-items:center' }, handsOff, ' hands off (H)'),
+      h('span', null, 'steering: ', source),
+      conn,
+      h('a', { href: `#/live/${id}`, target: '_blank', class: 'muted' }, 'viewer link'),
+    ),
+    h('div', { class: 'drive' },
+      h('div', { class: 'scene-wrap' }, sceneCanvas, hud.el, hud.banner),
+      h('div', { class: 'side' },
+        h('div', { class: 'card' }, wheelCanvas,
+          h('p', { class: 'legend muted' },
+            h('i', { style: 'background:#f0b429' }), 'wheel ',
+            h('i', { style: 'background:#58a6ff' }), 'your hand ',
+            h('i', { style: 'background:#2ecc71' }), 'expert ',
+            h('i', { style: 'background:#ff7b72' }), 'guidance pull'),
+          h('dl', { class: 'readouts' },
+            h('dt', null, 'wheel angle, °'), read.wheel,
+            h('dt', null, 'hand angle, °'), read.hand,
+            h('dt', null, 'expert angle, °'), read.expert,
+            h('dt', null, 'guidance torque, N·m'), read.torque,
+            h('dt', null, 'throttle'), read.throttle,
+            h('dt', null, 'brake'), read.brake,
+          ),
+        ),
+        pad.el,
+      ),
+    ),
+    messages,
+  );
+
+  const scene = new SceneRenderer(sceneCanvas, course);
+  const wheel = new WheelRenderer(wheelCanvas);
+  const interp = new FrameInterpolator();
+  const controls = new DriverControls();
+  let latest: TickRecord | null = null;
+  let sessionState: string = info.state;
+  let ended = false;
+  let connected = false;
+  let rumbleRequests = 0;
+
+  const say = (text: string) => {
+    const el = errorBox(text);
+    messages.append(el);
+    setTimeout(() => el.remove(), 6000);
+  };
+
+  const setState = (s: string, reason?: string | null) => {
+    sessionState = s;
+    startBtn.disabled = ended || s === 'running';
+    pauseBtn.disabled = ended || s !== 'running';
+    resetBtn.disabled = ended;
+    finishBtn.disabled = ended;
+    root.dataset.sessionState = s;
+    if (ended) hud.setBanner('Finished');
+    else if (s === 'running') hud.setBanner(null);
+    else if (s === 'paused') hud.setBanner('Paused', reason === 'watchdog' ? 'no input from this browser for a moment: press Start to go on' : reason ?? 'press Start or Space to go on');
+    else hud.setBanner('Ready', 'press Start or Space, then steer');
+  };
+  setState(sessionState);
+
+  const onEvents = (events: RunEvent[]) => {
+    for (const ev of events) {
+      if (ev.kind === 'cone_hit') scene.markHit(ev.cone);
+    }
+  };
+
+  const onSummary = (summary: SummaryRecord) => {
+    ended = true;
+    setState('finished');
+    sock.close('session finished');
+    document.body.append(summaryDialog(id, summary));
+  };
+
+  const sock = new ReconnectingSocket(() => wsUrl(`/api/sessions/${encodeURIComponent(id)}/ws`), {
+    onState: (s: ConnState) => {
+      connected = s.kind === 'open';
+      conn.className = `conn ${s.kind}`;
+      conn.dataset.conn = s.kind;
+      conn.textContent = ended && s.kind === 'closed' ? 'session over' : connLabel(s);
+    },
+    onMessage: (raw: unknown) => {
+      const msg = raw as ServerMsg;
+      switch (msg.type) {
+        case 'state': {
+          const t = msg.tick;
+          if (latest && t.time_s < latest.time_s) scene.reset(); // reset: time went back
+          latest = t;
+          interp.push(t.time_s, poseOf(t), performance.now());
+          onEvents(t.events);
+          hud.update({ speed_mps: t.car.speed_mps, lap_time_s: msg.lap_time_s, cones_hit: msg.cones_hit, authority: t.authority });
+          if (msg.session_state !== sessionState) setState(msg.session_state);
+          break;
+        }
+        case 'status':
+          setState(msg.session_state, msg.reason);
+          break;
+        case 'summary':
+          onSummary(msg.summary);
+          break;
+        case 'error':
+          say(`Server: ${msg.message} (${msg.code})`);
+          break;
+        default:
+          break;
+      }
+    },
+  });
+
+  function control(command: string): void {
+    if (!sock.send({ type: 'control', command })) say('Not connected to the server: the command was not sent.');
+    if (command === 'reset') {
+      scene.reset();
+      interp.clear();
+    }
+  }
+
+  // --- input: keyboard, pointer, gamepad
+  const isTyping = (t: EventTarget | null) => t instanceof HTMLInputElement || t instanceof HTMLSelectElement || t instanceof HTMLTextAreaElement;
+  const onKeyDown = (e: KeyboardEvent) => {
+    if (isTyping(e.target) || e.repeat && !e.code.startsWith('Arrow')) return;
+    if (e.code === 'Space') {
+      e.preventDefault();
+      control(sessionState === 'running' ? 'pause' : 'start');
+      return;
+    }
+    if (e.code === 'KeyH') {
+      handsOff.checked = !handsOff.checked;
+      controls.setHandsOff(handsOff.checked);
+      return;
+    }
+    if (controls.keyDown(e.code)) {
+      e.preventDefault();
+      if (handsOff.checked && (e.code === 'ArrowLeft' || e.code === 'ArrowRight' || e.code === 'KeyA' || e.code === 'KeyD')) handsOff.checked = false;
+    }
+  };
+  const onKeyUp = (e: KeyboardEvent) => controls.keyUp(e.code);
+  const onBlur = () => controls.releaseAll();
+  window.addEventListener('keydown', onKeyDown);
+  window.addEventListener('keyup', onKeyUp);
+  window.addEventListener('blur', onBlur);
+  handsOff.addEventListener('change', () => controls.setHandsOff(handsOff.checked));
+
+  // Dragging the wheel: the hand follows the pointer, unwrapped so it can turn past ±180°.
+  let drag: { last: number; angle: number } | null = null;
+  wheelCanvas.addEventListener('pointerdown', (e) => {
+    wheelCanvas.setPointerCapture(e.pointerId);
+    const a = wheel.pointerAngle(e.offsetX, e.offsetY);
+    drag = { last: a, angle: latest?.input.hand_angle_rad ?? latest?.wheel.angle_rad ?? controls.handAngle };
+    handsOff.checked = false;
+    controls.setPointerAngle(drag.angle);
+  });
+  wheelCanvas.addEventListener('pointermove', (e) => {
+    if (!drag) return;
+    const a = wheel.pointerAngle(e.offsetX, e.offsetY);
+    let d = a - drag.last;
+    if (d > Math.PI) d -= 2 * Math.PI;
+    if (d < -Math.PI) d += 2 * Math.PI;
+    drag.last = a;
+    drag.angle += d;
+    controls.setPointerAngle(drag.angle);
+  });
+  const endDrag = () => (drag = null);
+  wheelCanvas.addEventListener('pointerup', endDrag);
+  wheelCanvas.addEventListener('pointercancel', endDrag);
+  wheelCanvas.addEventListener('dblclick', () => controls.setPointerAngle(0));
+
+  // Use a saved calibration for the first pad.
+  const first = connectedPads()[0];
+  if (first) {
+    const { setup, calibrated } = setupFor(first);
+    if (calibrated) controls.useGamepad(first.index, setup);
+    else controls.gamepad = setup;
+  }
+
+  let lastInput = performance.now();
+  const inputTimer = setInterval(() => {
+    const now = performance.now();
+    const dt = Math.min(0.1, (now - lastInput) / 1000);
+    lastInput = now;
+    const pads = navigator.getGamepads ? Array.from(navigator.getGamepads()) : [];
+    controls.update(dt, pads);
+    source.textContent = controls.source.replace('_', ' ');
+    if (connected && !ended) sock.send(controls.message());
+    // Haptics: rumble with the size of the guidance torque while running.
+    if (latest && sessionState === 'running' && controls.gamepadIndex != null) {
+      const padNow = pads[controls.gamepadIndex];
+      const effect = rumbleFor(latest.wheel.guidance_torque_nm, torqueMax);
+      if (padNow?.vibrationActuator && effect) {
+        rumbleRequests++;
+        wheelCanvas.dataset.rumble = String(rumbleRequests);
+        padNow.vibrationActuator.playEffect('dual-rumble', effect).catch(() => undefined);
+      }
+    }
+    read.throttle.textContent = fmt(controls.throttle, 2);
+    read.brake.textContent = fmt(controls.brake, 2);
+  }, INPUT_PERIOD_MS);
+
+  // --- drawing at the display rate
+  let raf = 0;
+  const frame = () => {
+    raf = requestAnimationFrame(frame);
+    const pose = interp.sample(performance.now());
+    scene.draw(pose, latest?.car.road_wheel_angle_rad ?? 0);
+    const hand = pose?.hand_angle_rad ?? null;
+    const v = {
+      wheel_angle_rad: pose?.wheel_angle_rad ?? 0,
+      hand_angle_rad: controls.source === 'hands_off' ? null : hand,
+      expert_angle_rad: pose?.expert_angle_rad ?? null,
+      guidance_torque_nm: pose?.guidance_torque_nm ?? 0,
+      torque_max_nm: torqueMax,
+    };
+    wheel.draw(v);
+    wheelCanvas.dataset.wheelDeg = degFromRad(v.wheel_angle_rad).toFixed(1);
+    wheelCanvas.dataset.torqueNm = v.guidance_torque_nm.toFixed(3);
+    if (pose) {
+      sceneCanvas.dataset.carX = pose.x_m.toFixed(2);
+      sceneCanvas.dataset.carY = pose.y_m.toFixed(2);
+    }
+    read.wheel.textContent = fmt(degFromRad(v.wheel_angle_rad), 1);
+    read.hand.textContent = hand == null ? 'off' : fmt(degFromRad(hand), 1);
+    read.expert.textContent = v.expert_angle_rad == null ? '–' : fmt(degFromRad(v.expert_angle_rad), 1);
+    read.torque.textContent = fmt(v.guidance_torque_nm, 2);
+  };
+  raf = requestAnimationFrame(frame);
+
+  return () => {
+    cancelAnimationFrame(raf);
+    clearInterval(inputTimer);
+    window.removeEventListener('keydown', onKeyDown);
+    window.removeEventListener('keyup', onKeyUp);
+    window.removeEventListener('blur', onBlur);
+    pad.dispose();
+    sock.close('left the page');
+    document.querySelectorAll('dialog.summary').forEach((d) => d.remove());
+  };
+}

@@ -1,0 +1,109 @@
+//! The session form: trainee, course, guidance, speed control. Creating the
+//! session (`POST /api/sessions`) leads to the drive view.
+
+import { api, errorText } from '../../api/client';
+import { listCourses } from '../../api/courses';
+import type { CreateSessionResponse } from '../../api/types';
+import { currentUser, isInstructor } from '../../app';
+import { h, errorBox } from '../../lib/dom';
+import { go } from '../../router';
+import { gamepadPanel } from './calibrate';
+
+export interface SessionChoices {
+  trainee: string;
+  course: string;
+  guidance: 'fading' | 'fixed' | 'half' | 'off';
+  speed: 'pedals' | 'constant' | 'random';
+  kmh: number;
+  seed: number;
+}
+
+/** The `POST /api/sessions` body for the form's choices. */
+export function createBody(c: SessionChoices): Record<string, unknown> {
+  const guidance =
+    c.guidance === 'fading'
+      ? { mode: { kind: 'fading' } }
+      : c.guidance === 'off'
+        ? { mode: { kind: 'off' } }
+        : { mode: { kind: 'fixed', authority: c.guidance === 'half' ? 0.5 : 1 } };
+  const speed =
+    c.speed === 'pedals'
+      ? { kind: 'pedals', initial_speed_mps: 0 }
+      : c.speed === 'constant'
+        ? { kind: 'constant', kmh: c.kmh }
+        : { kind: 'random', seed: c.seed };
+  return { mode: 'trainee', trainee: c.trainee, course: c.course, guidance, speed, seed: c.seed };
+}
+
+export async function setupView(root: HTMLElement): Promise<() => void> {
+  const me = currentUser();
+  const msg = h('div');
+  const courseSel = h('select', { name: 'course' });
+  const trainee = h('input', { name: 'trainee', value: me?.name ?? '', required: true, readOnly: !isInstructor(), title: isInstructor() ? 'who drives' : 'you drive your own sessions' });
+  const guidance = h('select', { name: 'guidance' },
+    h('option', { value: 'fading' }, 'Fading (help fades as you improve)'),
+    h('option', { value: 'fixed' }, 'Full guidance (authority 1)'),
+    h('option', { value: 'half' }, 'Half guidance (authority 0.5)'),
+    h('option', { value: 'off' }, 'No guidance'),
+  );
+  const speed = h('select', { name: 'speed' },
+    h('option', { value: 'pedals' }, 'Pedals: throttle and brake (W/S, triggers)'),
+    h('option', { value: 'constant' }, 'Cruise at a set speed'),
+    h('option', { value: 'random' }, 'Cruise on a speed profile (15–60 km/h)'),
+  );
+  const kmh = h('input', { name: 'kmh', type: 'number', min: 5, max: 80, step: 5, value: 40 });
+  const seed = h('input', { name: 'seed', type: 'number', min: 0, step: 1, value: 1 });
+  const kmhLabel = h('label', null, 'Cruise speed, km/h', kmh);
+  const syncSpeed = () => (kmhLabel.hidden = speed.value !== 'constant');
+  speed.addEventListener('change', syncSpeed);
+  syncSpeed();
+
+  const submit = h('button', { type: 'submit', class: 'primary' }, 'Create session and drive');
+  const form = h('form', {
+      class: 'card',
+      onsubmit: async (ev: Event) => {
+        ev.preventDefault();
+        msg.replaceChildren();
+        submit.disabled = true;
+        try {
+          const body = createBody({
+            trainee: trainee.value.trim(),
+            course: courseSel.value,
+            guidance: guidance.value as SessionChoices['guidance'],
+            speed: speed.value as SessionChoices['speed'],
+            kmh: Number(kmh.value),
+            seed: Number(seed.value),
+          });
+          const created = await api<CreateSessionResponse>('/api/sessions', { method: 'POST', body });
+          go(`/drive/${created.id}`);
+        } catch (e) {
+          msg.append(errorBox(`Could not create the session: ${errorText(e)}`));
+          submit.disabled = false;
+        }
+      },
+    },
+    h('h1', null, 'Drive the course'),
+    h('p', { class: 'muted' }, 'Steer with the arrow keys or A/D, drag the wheel with the mouse or a finger, or use a gamepad or wheel. W/S or the triggers are throttle and brake. Space starts and pauses, H lets go of the wheel.'),
+    h('div', { class: 'row' },
+      h('label', null, 'Trainee', trainee),
+      h('label', null, 'Course', courseSel),
+      h('label', null, 'Guidance', guidance),
+      h('label', null, 'Speed', speed),
+      kmhLabel,
+      h('label', null, 'Seed', seed),
+    ),
+    h('p', null, submit),
+    msg,
+  );
+  root.append(form, h('h2', null, 'Gamepad or wheel'));
+  const pad = gamepadPanel();
+  root.append(pad.el);
+
+  try {
+    const courses = await listCourses();
+    for (const c of courses) courseSel.append(h('option', { value: c.name }, c.name));
+  } catch (e) {
+    msg.append(errorBox(`Could not load the courses: ${errorText(e)}`));
+  }
+  return () => pad.dispose();
+}

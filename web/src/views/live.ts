@@ -1,0 +1,93 @@
+//! Watching a running session as a viewer: the same scene, wheel widget and
+//! HUD as the driver sees, read-only, from the viewer WebSocket (latest
+//! frame only).
+
+import { errorText, wsUrl } from '../api/client';
+import { resolveCourse } from '../api/courses';
+import { getSession } from '../api/sessions';
+import type { ServerMsg, TickRecord } from '../api/types';
+import { ReconnectingSocket, connLabel } from '../api/ws';
+import { h, errorBox } from '../lib/dom';
+import { FrameInterpolator } from '../lib/interp';
+import { degFromRad, fmt } from '../lib/units';
+import { SceneRenderer } from '../render/scene';
+import { WheelRenderer } from '../render/wheel';
+import type { Cleanup } from '../router';
+import { Hud } from './drive/hud';
+import { poseOf, torqueMaxOf } from './drive/session';
+import { eventLabel } from '../lib/trace';
+
+export async function livePage(root: HTMLElement, params: Record<string, string>): Promise<Cleanup | void> {
+  const id = params.id ?? '';
+  let info;
+  try {
+    info = await getSession(id);
+  } catch (e) {
+    root.append(h('h1', null, 'Live'), errorBox(`Could not open session ${id}: ${errorText(e)}`));
+    return;
+  }
+  const course = await resolveCourse(info.course, info.settings);
+  const torqueMax = torqueMaxOf(info.settings);
+  const sceneCanvas = h('canvas', { class: 'scene' });
+  const wheelCanvas = h('canvas', { class: 'wheel-canvas', style: 'cursor:default' });
+  const hud = new Hud(info.mode);
+  const conn = h('span', { class: 'conn connecting' }, 'connecting…');
+  const log = h('ol', { class: 'events muted', reversed: true });
+  const status = h('span', { class: 'badge live' }, info.state);
+  const msgs = h('div');
+  root.append(
+    h('div', { class: 'controls' }, h('strong', null, `Watching ${info.trainee} · ${info.mode} · ${info.course}`), status, conn, h('a', { href: `#/sessions/${id}` }, 'review')),
+    msgs,
+    h('div', { class: 'drive' },
+      h('div', { class: 'scene-wrap' }, sceneCanvas, hud.el, hud.banner),
+      h('div', { class: 'side' }, h('div', { class: 'card' }, wheelCanvas), h('div', { class: 'card' }, h('strong', null, 'Events'), log)),
+    ),
+  );
+  hud.setBanner(null);
+  const scene = new SceneRenderer(sceneCanvas, course);
+  const wheel = new WheelRenderer(wheelCanvas);
+  const interp = new FrameInterpolator(0.066);
+  let latest: TickRecord | null = null;
+  const sock = new ReconnectingSocket(() => wsUrl(`/api/sessions/${encodeURIComponent(id)}/ws?role=viewer`), {
+    onState: (s) => {
+      conn.className = `conn ${s.kind}`;
+      conn.textContent = connLabel(s);
+    },
+    onMessage: (raw) => {
+      const m = raw as ServerMsg;
+      if (m.type === 'state') {
+        if (latest && m.tick.time_s < latest.time_s) scene.reset();
+        latest = m.tick;
+        interp.push(m.tick.time_s, poseOf(m.tick), performance.now());
+        for (const e of m.tick.events) {
+          if (e.kind === 'cone_hit') scene.markHit(e.cone);
+          log.prepend(h('li', null, `${fmt(m.tick.time_s, 1)} s: ${eventLabel(e)}`));
+        }
+        hud.update({ speed_mps: m.tick.car.speed_mps, lap_time_s: m.lap_time_s, cones_hit: m.cones_hit, authority: m.tick.authority });
+        status.textContent = m.session_state;
+      } else if (m.type === 'status') {
+        status.textContent = m.session_state + (m.reason ? ` (${m.reason})` : '');
+      } else if (m.type === 'summary') {
+        status.className = 'badge';
+        status.textContent = 'finished';
+        hud.setBanner('Finished', 'the review is ready');
+        sock.close('session finished');
+      } else if (m.type === 'error') {
+        msgs.replaceChildren(errorBox(`Server: ${m.message} (${m.code})`));
+      }
+    },
+  });
+  let raf = 0;
+  const frame = () => {
+    raf = requestAnimationFrame(frame);
+    const p = interp.sample(performance.now());
+    scene.draw(p, latest?.car.road_wheel_angle_rad ?? 0);
+    wheel.draw({ wheel_angle_rad: p?.wheel_angle_rad ?? 0, hand_angle_rad: p?.hand_angle_rad ?? null, expert_angle_rad: p?.expert_angle_rad ?? null, guidance_torque_nm: p?.guidance_torque_nm ?? 0, torque_max_nm: torqueMax });
+    wheelCanvas.dataset.wheelDeg = degFromRad(p?.wheel_angle_rad ?? 0).toFixed(1);
+  };
+  raf = requestAnimationFrame(frame);
+  return () => {
+    cancelAnimationFrame(raf);
+    sock.close('left the page');
+  };
+}

@@ -1,0 +1,111 @@
+//! The review of one session: settings, metrics table, events, and uPlot
+//! charts of the path through the cone sets, steering (driver vs expert),
+//! speed, guidance torque and authority; a download link for the MCAP file.
+
+import { api, errorText, withToken } from '../api/client';
+import { resolveCourse } from '../api/courses';
+import { getSession } from '../api/sessions';
+import type { SessionInfo, SummaryRecord, TickRecord } from '../api/types';
+import { h, errorBox, formatDateTime } from '../lib/dom';
+import { columns, eventLabel, timedEvents } from '../lib/trace';
+import { degFromRad, fmt, formatLapTime, kmhFromMps } from '../lib/units';
+import { COLORS, pathChart, timeChart, type Chart } from '../plots/plots';
+import type { Cleanup } from '../router';
+import { rmsErrorDeg, scoreOf } from './drive/summary';
+
+export interface Trace {
+  ticks: TickRecord[];
+  summary?: SummaryRecord | null;
+}
+
+export async function loadTrace(id: string): Promise<Trace> {
+  const r = await api<Trace | TickRecord[]>(`/api/sessions/${encodeURIComponent(id)}/trace`);
+  return Array.isArray(r) ? { ticks: r } : r;
+}
+
+/** Metric rows: summary fields in display units, then the named metrics. */
+export function metricRows(s: SummaryRecord): Array<[string, string]> {
+  const rows: Array<[string, string]> = [
+    ['score', String(scoreOf(s))],
+    ['completed', s.completed ? 'yes' : 'no'],
+    ['duration', formatLapTime(s.duration_s)],
+    ['cones hit', String(s.cones_hit)],
+    ['cone-set areas entered', String(s.sets_entered)],
+    ['off road, s', fmt(s.off_road_ticks / 30, 1)],
+    ['speed min–max, km/h', `${fmt(kmhFromMps(s.speed_min_mps), 1)} – ${fmt(kmhFromMps(s.speed_max_mps), 1)}`],
+    ['peak wheel angle, °', fmt(degFromRad(s.peak_wheel_angle_rad), 1)],
+    ['peak lateral acceleration, m/s²', fmt(s.peak_lateral_accel_mps2, 2)],
+  ];
+  for (const [k, v] of Object.entries(s.metrics)) rows.push([k.replace(/_/g, ' '), fmt(v, 3)]);
+  return rows;
+}
+
+export async function reviewPage(root: HTMLElement, params: Record<string, string>): Promise<Cleanup | void> {
+  const id = params.id ?? '';
+  let info: SessionInfo;
+  let trace: Trace;
+  root.append(h('p', { class: 'muted' }, 'Loading the session…'));
+  try {
+    [info, trace] = await Promise.all([getSession(id), loadTrace(id)]);
+  } catch (e) {
+    root.replaceChildren(h('h1', null, 'Review'), errorBox(`Could not load session ${id}: ${errorText(e)}`), h('p', null, h('a', { href: '#/sessions' }, 'Back to the sessions')));
+    return;
+  }
+  root.replaceChildren();
+  const course = await resolveCourse(info.course, info.settings);
+  const summary = info.summary ?? trace.summary ?? null;
+  const cols = columns(trace.ticks);
+  const events = timedEvents(trace.ticks);
+  const hits = new Set<number>();
+  for (const e of events) if (e.event.kind === 'cone_hit') hits.add(e.event.cone);
+
+  root.append(
+    h('h1', null, `Review: ${info.trainee} · ${info.mode} · ${info.course}`),
+    h('p', { class: 'controls' },
+      h('span', { class: 'muted' }, `started ${formatDateTime(info.created_at)} · ${info.state} · ${trace.ticks.length} ticks`),
+      info.live ? h('a', { href: `#/live/${id}` }, 'watch live') : h('a', { href: withToken(`/api/sessions/${id}/recording`), download: `${id}.mcap`, class: 'download' }, 'Download MCAP (opens in Foxglove)'),
+      h('a', { href: `#/progress/${encodeURIComponent(info.trainee)}` }, `${info.trainee}'s progress`),
+    ),
+  );
+  if (trace.ticks.length === 0) root.append(h('p', { class: 'muted' }, 'This session has no ticks recorded.'));
+
+  const panel = (title: string, cls: string) => {
+    const el = h('div', { class: `plot ${cls}` }, h('h3', null, title));
+    return el;
+  };
+  const pathEl = panel('Path through the cone sets (cf. paper Figs. 9–10)', 'path');
+  const steerEl = panel('Steering-wheel angle: driver vs expert (cf. Fig. 8)', 'steer');
+  const speedEl = panel('Speed (cf. Fig. 11)', 'speed');
+  const torqueEl = panel('Guidance torque and authority', 'torque');
+  const metrics = h('table', { class: 'metrics' }, h('tbody', null, ...(summary ? metricRows(summary) : [['summary', 'not available yet']] as Array<[string, string]>).map(([k, v]) => h('tr', null, h('th', null, k), h('td', { class: 'num' }, v)))));
+  const eventsTable = h('table', { class: 'events' },
+    h('thead', null, h('tr', null, h('th', { class: 'num' }, 'time, s'), h('th', null, 'event'))),
+    h('tbody', null, ...events.filter((e) => e.event.kind !== 'set_entered' || events.length < 60).map((e) => h('tr', null, h('td', { class: 'num' }, fmt(e.t_s, 2)), h('td', null, eventLabel(e.event))))),
+  );
+  root.append(
+    pathEl,
+    h('div', { class: 'grid2', style: 'margin-top:1rem' }, steerEl, speedEl, torqueEl,
+      h('div', { class: 'plot' }, h('h3', null, 'Metrics'), metrics, h('h3', { style: 'margin-top:1rem' }, `Events (${events.length})`), eventsTable),
+    ),
+  );
+
+  const charts: Chart[] = [];
+  charts.push(pathChart(pathEl, course, cols, hits));
+  charts.push(timeChart(steerEl, cols.t_s, [
+    { label: 'driver (wheel), °', values: cols.wheel_deg, stroke: COLORS.driver },
+    { label: 'expert, °', values: cols.expert_deg, stroke: COLORS.expert },
+    { label: 'hand, °', values: cols.hand_deg, stroke: COLORS.hand, dash: [4, 4] },
+  ], events, 'wheel angle, °'));
+  charts.push(timeChart(speedEl, cols.t_s, [
+    { label: 'speed, km/h', values: cols.speed_kmh, stroke: COLORS.speed },
+    { label: 'speed command, km/h', values: cols.speed_cmd_kmh, stroke: COLORS.cmd, dash: [4, 4] },
+  ], events, 'km/h'));
+  charts.push(timeChart(torqueEl, cols.t_s, [
+    { label: 'guidance torque, N·m', values: cols.torque_nm, stroke: COLORS.torque },
+    { label: 'authority', values: cols.authority, stroke: COLORS.authority, scale: 'y2' },
+  ], events, 'N·m', 'authority'));
+  root.dataset.plots = String(charts.length);
+  if (summary) root.dataset.score = String(scoreOf(summary));
+  void rmsErrorDeg;
+  return () => charts.forEach((c) => c.dispose());
+}

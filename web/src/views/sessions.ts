@@ -1,0 +1,109 @@
+//! The sessions list: filters (trainee, mode, date, live only), live
+//! sessions marked and linked to the live view, reviews, MCAP downloads,
+//! deletion for instructors. Refreshes every few seconds.
+
+import { api, errorText, withToken } from '../api/client';
+import { listSessions, type SessionFilter } from '../api/sessions';
+import type { SessionInfo } from '../api/types';
+import { currentUser, isInstructor } from '../app';
+import { h, setChildren, errorBox, formatDateTime } from '../lib/dom';
+import { fmt, formatLapTime } from '../lib/units';
+import type { Cleanup } from '../router';
+import { rmsErrorDeg, scoreOf } from './drive/summary';
+
+const REFRESH_MS = 3000;
+
+/** A date input (local day) as RFC 3339, the start or the end of that day. */
+export function dayBound(day: string, end: boolean): string | undefined {
+  if (!day) return undefined;
+  const d = new Date(`${day}T${end ? '23:59:59.999' : '00:00:00'}`);
+  return Number.isNaN(d.getTime()) ? undefined : d.toISOString();
+}
+
+export function sessionRow(s: SessionInfo, onDelete: (s: SessionInfo) => void): HTMLTableRowElement {
+  const sum = s.summary ?? null;
+  return h('tr', { 'data-session': s.id, class: s.live ? 'live' : null },
+    h('td', null, formatDateTime(s.created_at)),
+    h('td', null, h('a', { href: `#/progress/${encodeURIComponent(s.trainee)}` }, s.trainee)),
+    h('td', null, s.mode),
+    h('td', null, s.course),
+    h('td', null, s.live ? h('span', { class: 'badge live' }, `live · ${s.state}`) : h('span', { class: 'badge' }, s.state)),
+    h('td', { class: 'num' }, sum ? formatLapTime(sum.duration_s) : '–'),
+    h('td', { class: 'num' }, sum ? String(sum.cones_hit) : '–'),
+    h('td', { class: 'num' }, sum ? fmt(rmsErrorDeg(sum), 1) : '–'),
+    h('td', { class: 'num' }, sum ? String(scoreOf(sum)) : '–'),
+    h('td', null,
+      s.live
+        ? h('a', { href: `#/live/${s.id}`, class: 'watch' }, 'watch live')
+        : h('a', { href: `#/sessions/${s.id}`, class: 'review' }, 'review'),
+      ' ',
+      !s.live ? h('a', { href: withToken(`/api/sessions/${s.id}/recording`), download: `${s.id}.mcap`, class: 'muted' }, 'MCAP') : null,
+      ' ',
+      isInstructor() && !s.live ? h('button', { type: 'button', class: 'link', onclick: () => onDelete(s) }, 'delete') : null,
+    ),
+  );
+}
+
+export async function sessionsPage(root: HTMLElement, _p: Record<string, string>, query: URLSearchParams): Promise<Cleanup> {
+  const me = currentUser();
+  const trainee = h('input', { name: 'trainee', placeholder: 'any', value: query.get('trainee') ?? (isInstructor() ? '' : me?.name ?? ''), readOnly: !isInstructor() });
+  const mode = h('select', { name: 'mode' }, ...['', 'trainee', 'autopilot', 'demo'].map((m) => h('option', { value: m }, m || 'any')));
+  mode.value = query.get('mode') ?? '';
+  const since = h('input', { type: 'date', name: 'since' });
+  const until = h('input', { type: 'date', name: 'until' });
+  const liveOnly = h('input', { type: 'checkbox', name: 'live' });
+  const msg = h('div');
+  const body = h('tbody');
+  const count = h('span', { class: 'muted' });
+  root.append(
+    h('h1', null, isInstructor() ? 'Sessions' : 'My sessions'),
+    h('form', { class: 'row card', onsubmit: (e: Event) => { e.preventDefault(); void refresh(); } },
+      h('label', null, 'Trainee', trainee),
+      h('label', null, 'Mode', mode),
+      h('label', null, 'From', since),
+      h('label', null, 'To', until),
+      h('label', { style: 'flex-direction:row;align-items:center;gap:.4rem' }, liveOnly, 'live only'),
+      h('button', { type: 'submit' }, 'Filter'),
+      count,
+    ),
+    msg,
+    h('table', { class: 'sessions' },
+      h('thead', null, h('tr', null, ...['started', 'trainee', 'mode', 'course', 'state', 'time', 'cones', 'RMS err °', 'score', ''].map((t, i) => h('th', { class: i >= 5 && i <= 8 ? 'num' : null }, t)))),
+      body,
+    ),
+  );
+  for (const el of [mode, since, until, liveOnly]) el.addEventListener('change', () => void refresh());
+
+  let ctl: AbortController | null = null;
+  const refresh = async () => {
+    ctl?.abort();
+    ctl = new AbortController();
+    const f: SessionFilter = { trainee: trainee.value.trim() || undefined, mode: mode.value || undefined, since: dayBound(since.value, false), until: dayBound(until.value, true), live: liveOnly.checked };
+    try {
+      const list = await listSessions(f, ctl.signal);
+      list.sort((a, b) => (a.live === b.live ? b.created_at.localeCompare(a.created_at) : a.live ? -1 : 1));
+      setChildren(body, list.map((s) => sessionRow(s, onDelete)));
+      if (list.length === 0) body.append(h('tr', null, h('td', { colspan: 10, class: 'muted' }, 'No sessions match.')));
+      count.textContent = `${list.length} session${list.length === 1 ? '' : 's'} · ${list.filter((s) => s.live).length} live`;
+      msg.replaceChildren();
+    } catch (e) {
+      if (e instanceof DOMException && e.name === 'AbortError') return;
+      setChildren(msg, errorBox(`Could not load the sessions: ${errorText(e)}`));
+    }
+  };
+  const onDelete = async (s: SessionInfo) => {
+    if (!confirm(`Delete the session of ${s.trainee} from ${formatDateTime(s.created_at)} and its recording?`)) return;
+    try {
+      await api(`/api/sessions/${s.id}`, { method: 'DELETE' });
+      await refresh();
+    } catch (e) {
+      setChildren(msg, errorBox(`Could not delete: ${errorText(e)}`));
+    }
+  };
+  await refresh();
+  const timer = setInterval(() => void refresh(), REFRESH_MS);
+  return () => {
+    clearInterval(timer);
+    ctl?.abort();
+  };
+}

@@ -1,0 +1,90 @@
+import { describe, expect, it } from 'vitest';
+import { backoffDelay } from '../src/lib/backoff';
+import { rumbleFor } from '../src/lib/haptics';
+import { score } from '../src/lib/score';
+import { degFromRad, formatLapTime, kmhFromMps, mpsFromKmh, radFromDeg } from '../src/lib/units';
+import { DriverControls, KEY_STEER_RATE_RADPS } from '../src/lib/input';
+import { forwardPath } from '../src/lib/trace';
+
+describe('units at the UI edge', () => {
+  it('converts', () => {
+    expect(kmhFromMps(10)).toBeCloseTo(36);
+    expect(mpsFromKmh(60)).toBeCloseTo(16.667, 3);
+    expect(degFromRad(Math.PI)).toBeCloseTo(180);
+    expect(radFromDeg(90)).toBeCloseTo(Math.PI / 2);
+    expect(formatLapTime(83.25)).toBe('1:23.3');
+    expect(formatLapTime(5)).toBe('0:05.0');
+    expect(formatLapTime(NaN)).toBe('–');
+  });
+});
+
+describe('rumble', () => {
+  it('scales with |torque| / torque max, either sign', () => {
+    expect(rumbleFor(1.5, 3)!.strongMagnitude).toBeCloseTo(0.5);
+    expect(rumbleFor(-3, 3)!.strongMagnitude).toBe(1);
+    expect(rumbleFor(-3, 3)!.weakMagnitude).toBeCloseTo(1);
+    expect(rumbleFor(9, 3)!.strongMagnitude).toBe(1);
+  });
+  it('stays still at rest and for nonsense', () => {
+    expect(rumbleFor(0.01, 3)).toBeNull();
+    expect(rumbleFor(NaN, 3)).toBeNull();
+    expect(rumbleFor(1, 0)).toBeNull();
+  });
+});
+
+describe('reconnect backoff', () => {
+  it('doubles up to the cap, with jitter in the upper half', () => {
+    const o = { base_ms: 250, max_ms: 8000 };
+    expect(backoffDelay(0, { ...o, random: () => 0 })).toBe(125);
+    expect(backoffDelay(0, { ...o, random: () => 0.999999 })).toBe(250);
+    expect(backoffDelay(3, { ...o, random: () => 0.999999 })).toBe(2000);
+    expect(backoffDelay(50, { ...o, random: () => 0 })).toBe(4000);
+  });
+});
+
+describe('score', () => {
+  it('is 100 for a clean, finished run close to the expert', () => {
+    expect(score({ completed: true, cones_hit: 0, off_road_ticks: 0, rms_error_vs_expert_deg: 1 })).toBe(100);
+  });
+  it('loses points for cones, error, off-road time and not finishing, never below 0', () => {
+    expect(score({ completed: true, cones_hit: 2, off_road_ticks: 30, rms_error_vs_expert_deg: 6 })).toBe(100 - 20 - 6 - 5);
+    expect(score({ completed: false, cones_hit: 20, off_road_ticks: 0, rms_error_vs_expert_deg: null })).toBe(0);
+  });
+});
+
+describe('driver controls', () => {
+  it('keys turn the hand left (positive) and it self-centres', () => {
+    const c = new DriverControls();
+    c.keyDown('ArrowLeft');
+    c.update(0.1, []);
+    expect(c.handAngle).toBeCloseTo(KEY_STEER_RATE_RADPS * 0.1);
+    c.keyUp('ArrowLeft');
+    for (let i = 0; i < 10; i++) c.update(0.1, []);
+    expect(c.handAngle).toBe(0);
+    expect(c.message()).toMatchObject({ type: 'input', hand_angle_rad: 0 });
+  });
+  it('a moved gamepad stick takes over steering; stick right steers right', () => {
+    const axes = [0, 0, 0, 0];
+    const pad = { index: 0, connected: true, mapping: 'standard', axes, buttons: Array.from({ length: 17 }, () => ({ value: 0, pressed: false, touched: false })) } as unknown as Gamepad;
+    const c = new DriverControls();
+    c.update(0.03, [pad]);
+    expect(c.source).toBe('keyboard');
+    axes[0] = 0.5;
+    c.update(0.03, [pad]);
+    expect(c.source).toBe('gamepad');
+    const m = c.message();
+    expect(m.steer_axis).toBeLessThan(0);
+    expect(m.hand_angle_rad).toBeUndefined();
+  });
+  it('hands off sends a null hand angle', () => {
+    const c = new DriverControls();
+    c.setHandsOff(true);
+    expect(c.message().hand_angle_rad).toBeNull();
+  });
+});
+
+describe('path for an x-axis plot', () => {
+  it('keeps forward progress only', () => {
+    expect(forwardPath([0, 1, 1, 2, 1.5, 3], [0, 0.1, 0.1, 0.2, 9, 0.3])).toEqual([[0, 1, 2, 3], [0, 0.1, 0.2, 0.3]]);
+  });
+});
