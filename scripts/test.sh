@@ -9,6 +9,9 @@ if [ ! -x .venv/bin/python ]; then
   python3 -m venv .venv
 fi
 .venv/bin/pip install -q --disable-pip-version-check -r models/train/requirements.txt
+if [ -f tests/python/requirements.txt ]; then
+  .venv/bin/pip install -q --disable-pip-version-check -r tests/python/requirements.txt
+fi
 
 echo "== format and lints"
 cargo fmt --all -- --check
@@ -17,6 +20,20 @@ cargo clippy --release --all-targets -- -D warnings
 echo "== Rust tests"
 cargo build --release
 cargo test --release
+
+echo "== web app: npm ci, generated types up to date, type check, unit tests, build"
+export DRIVECOACH_BIN="$PWD/target/release/drivecoach"
+(
+  cd web
+  npm ci --no-audit --no-fund
+  npm run check:types
+  npm run typecheck
+  npm test
+  npm run build
+)
+
+echo "== browser end-to-end tests (real server, Debian Chromium; screenshots in out/e2e/)"
+(cd web && npm run e2e)
 
 echo "== black-box tests against the binary (Python mcap reader, onnxruntime)"
 export DRIVECOACH_BIN="$PWD/target/release/drivecoach"

@@ -40,6 +40,7 @@ export class Router {
     this.cleanup?.();
     this.cleanup = null;
     this.root.replaceChildren();
+    for (const k of Object.keys(this.root.dataset)) delete this.root.dataset[k];
     this.onNavigate(path);
     for (const r of this.routes) {
       const m = r.pattern.exec(path);

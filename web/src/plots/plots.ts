@@ -74,6 +74,9 @@ function responsive(el: HTMLElement, plot: uPlot, height: number): () => void {
 
 function make(el: HTMLElement, opts: Omit<uPlot.Options, 'width' | 'height'>, data: uPlot.AlignedData, height = 260): Chart {
   const plot = new uPlot({ width: Math.max(200, el.clientWidth - 16), height, ...opts }, data, el);
+  // For tests and tooling: how many points each chart holds.
+  el.dataset.points = String(data[0]?.length ?? 0);
+  el.dataset.series = String(data.length - 1);
   return { plot, dispose: responsive(el, plot, height) };
 }
 

@@ -1,0 +1,223 @@
+// End-to-end: the real server, Debian's Chromium, a faked gamepad.
+// Drives a session (the car moves, the wheel widget turns, guidance torque
+// shows, rumble is requested), watches it live, finishes it, finds it on the
+// dashboard, opens its review (plots drawn with data), checks progress, and
+// launches an automated run from its page. Screenshots go to out/e2e/.
+import { after, before, test } from 'node:test';
+import assert from 'node:assert/strict';
+import { join } from 'node:path';
+import { fakeGamepadScript, outDir, poll, startBrowser, startServer } from './harness.mjs';
+
+let server;
+let browser;
+let context;
+let sessionId;
+
+before(async () => {
+  server = await startServer();
+  browser = await startBrowser();
+  context = await browser.newContext({ viewport: { width: 1400, height: 900 }, deviceScaleFactor: 1 });
+  await context.addInitScript(fakeGamepadScript);
+});
+
+after(async () => {
+  await context?.close();
+  await browser?.close();
+  await server?.stop();
+});
+
+/** Fails the test on any uncaught page error; collects console errors. */
+function watch(page) {
+  const errors = [];
+  page.on('pageerror', (e) => errors.push(`pageerror: ${e.message}`));
+  page.on('console', (m) => m.type() === 'error' && errors.push(`console: ${m.text()}`));
+  return errors;
+}
+
+/** Pixels of one colour (±tolerance) on a canvas: proof a series was drawn. */
+async function colouredPixels(page, selector, rgb, tol = 40) {
+  return page.$eval(
+    selector,
+    (canvas, [rgb, tol]) => {
+      const c = canvas.getContext('2d');
+      const d = c.getImageData(0, 0, canvas.width, canvas.height).data;
+      let n = 0;
+      for (let i = 0; i < d.length; i += 4) {
+        if (d[i + 3] > 100 && Math.abs(d[i] - rgb[0]) <= tol && Math.abs(d[i + 1] - rgb[1]) <= tol && Math.abs(d[i + 2] - rgb[2]) <= tol) n++;
+      }
+      return n;
+    },
+    [rgb, tol],
+  );
+}
+
+const setPad = (page, patch) => page.evaluate((p) => {
+  if (p.axes) p.axes.forEach((v, i) => v != null && (window.__pad.axes[i] = v));
+  if (p.buttons) for (const [i, v] of Object.entries(p.buttons)) window.__pad.buttons[Number(i)] = v;
+}, patch);
+
+test('drive a session with a gamepad, watch it live, finish it', async () => {
+  const page = await context.newPage();
+  const errors = watch(page);
+  await page.goto(`${server.url}/#/drive`);
+  await page.waitForSelector('select[name=course] option[value=slalom]', { state: 'attached' });
+
+  // Calibrate the fake wheel: centre, full left (axis 0 to −1), full right; pedals through the triggers.
+  await page.click('.gamepads button.calibrate');
+  await page.waitForSelector('dialog.calibration[open]');
+  await page.click('dialog.calibration button.next');
+  await setPad(page, { axes: [-1] });
+  await page.click('dialog.calibration button.next');
+  await setPad(page, { axes: [1] });
+  await page.click('dialog.calibration button.next');
+  await setPad(page, { axes: [0] });
+  await page.click('dialog.calibration button.skip');
+  await page.click('dialog.calibration button.skip');
+  await page.waitForSelector('dialog.calibration', { state: 'detached' });
+  assert.match(await page.textContent('.gamepads'), /calibrated/);
+
+  await page.fill('input[name=trainee]', 'e2e-ana');
+  await page.selectOption('select[name=guidance]', 'fixed');
+  await page.selectOption('select[name=speed]', 'pedals');
+  await page.click('form button[type=submit]');
+  await page.waitForURL(/#\/drive\/[^/]+$/);
+  sessionId = decodeURIComponent(page.url().split('/').pop());
+  await page.waitForSelector('.conn.open');
+
+  const x0 = Number(await page.getAttribute('canvas.scene', 'data-car-x') ?? 0);
+  await page.click('button[data-command=start]');
+  await poll(async () => (await page.getAttribute('main', 'data-session-state')) === 'running', { what: 'running state' });
+
+  // Throttle on the right trigger, then steer left on the wheel.
+  await setPad(page, { buttons: { 7: 0.7 } });
+  await page.waitForTimeout(1500);
+  await setPad(page, { axes: [-0.35] });
+  assert.equal((await page.textContent('[data-k=source]')).trim(), 'gamepad');
+
+  // A viewer sees the same session live.
+  const viewer = await context.newPage();
+  const viewerErrors = watch(viewer);
+  await viewer.goto(`${server.url}/#/live/${sessionId}`);
+  await viewer.waitForSelector('.conn.open');
+  await poll(async () => Math.abs(Number(await viewer.getAttribute('.wheel-canvas', 'data-wheel-deg'))) > 2, { what: 'the viewer\'s wheel to turn' });
+
+  // The wheel widget turns, torque shows, the car moves, rumble is requested.
+  const wheelDeg = await poll(async () => {
+    const v = Number(await page.getAttribute('.wheel-canvas', 'data-wheel-deg'));
+    return Math.abs(v) > 5 ? v : null;
+  }, { what: 'the wheel widget to turn' });
+  assert.ok(wheelDeg > 5, `steering left turns the wheel left (positive), got ${wheelDeg}°`);
+  const torque = await poll(async () => {
+    const v = Number(await page.getAttribute('.wheel-canvas', 'data-torque-nm'));
+    return Math.abs(v) > 0.05 ? v : null;
+  }, { what: 'guidance torque' });
+  assert.ok(Math.abs(torque) <= 3.0001, `torque within the 3 N·m envelope: ${torque}`);
+  await page.waitForTimeout(1500);
+  const x1 = Number(await page.getAttribute('canvas.scene', 'data-car-x'));
+  assert.ok(x1 > x0 + 5, `the car moved forward: x ${x0} → ${x1}`);
+  const speed = Number(await page.textContent('[data-k=speed]'));
+  assert.ok(speed > 5, `the HUD shows speed, got ${speed} km/h`);
+  const effects = await page.evaluate(() => window.__pad.effects);
+  assert.ok(effects.length > 0, 'rumble requested');
+  assert.ok(effects.every((e) => e.type === 'dual-rumble' && e.strongMagnitude > 0 && e.strongMagnitude <= 1));
+  const maxRumble = Math.max(...effects.map((e) => e.strongMagnitude));
+  assert.ok(maxRumble > 0.02, `rumble grows with torque: max ${maxRumble}`);
+
+  // Scene and wheel are drawn (not blank): the blue car and the amber top mark.
+  assert.ok((await colouredPixels(page, 'canvas.scene', [31, 111, 235], 20)) > 200, 'car drawn');
+  assert.ok((await colouredPixels(page, '.wheel-canvas', [240, 180, 41], 20)) > 50, 'wheel drawn');
+  await page.screenshot({ path: join(outDir, 'drive.png') });
+  await viewer.screenshot({ path: join(outDir, 'live.png') });
+
+  // Finish: the summary with a score and a link to the review.
+  await setPad(page, { buttons: { 7: 0 } });
+  await page.click('button[data-command=finish]');
+  await page.waitForSelector('dialog.summary[open]', { timeout: 15000 });
+  const score = Number(await page.getAttribute('dialog.summary', 'data-score'));
+  assert.ok(score >= 0 && score <= 100, `score ${score}`);
+  assert.equal(await page.getAttribute('dialog.summary a.review-link', 'href'), `#/sessions/${sessionId}`);
+  await page.screenshot({ path: join(outDir, 'summary.png') });
+  await poll(async () => /finished/.test(await viewer.textContent('.controls')), { what: 'the viewer to see the end' });
+  await viewer.close();
+  assert.deepEqual([...errors, ...viewerErrors], []);
+  await page.close();
+});
+
+test('the finished session is on the dashboard and its review plots data', async () => {
+  assert.ok(sessionId, 'needs the driven session');
+  const page = await context.newPage();
+  const errors = watch(page);
+  await page.goto(`${server.url}/#/sessions`);
+  const row = `tr[data-session="${sessionId}"]`;
+  await page.waitForSelector(row);
+  assert.match(await page.textContent(row), /e2e-ana/);
+  assert.match(await page.textContent(row), /finished/);
+  // Filters: by trainee keeps it, another mode hides it.
+  await page.fill('input[name=trainee]', 'e2e-ana');
+  await page.click('form button[type=submit]');
+  await page.waitForSelector(row);
+  await page.selectOption('select[name=mode]', 'autopilot');
+  await page.waitForSelector(row, { state: 'detached' });
+  await page.selectOption('select[name=mode]', '');
+  await page.waitForSelector(row);
+
+  // The MCAP download is a real file starting with the MCAP magic.
+  const href = await page.getAttribute(`${row} a[download]`, 'href');
+  const bytes = new Uint8Array(await (await fetch(new URL(href, server.url))).arrayBuffer());
+  assert.deepEqual([...bytes.slice(0, 5)], [0x89, 0x4d, 0x43, 0x41, 0x50], 'MCAP magic');
+
+  await page.click(`${row} a.review`);
+  await page.waitForURL(new RegExp(`#/sessions/${sessionId}$`));
+  await poll(async () => (await page.getAttribute('main', 'data-plots')) === '4', { what: 'four charts' });
+  for (const cls of ['path', 'steer', 'speed', 'torque']) {
+    const n = Number(await page.getAttribute(`.plot.${cls}`, 'data-points'));
+    assert.ok(n > 30, `${cls} chart has data: ${n} points`);
+  }
+  await page.waitForTimeout(300);
+  assert.ok((await colouredPixels(page, '.plot.path canvas', [88, 166, 255], 30)) > 50, 'path drawn');
+  assert.ok((await colouredPixels(page, '.plot.steer canvas', [88, 166, 255], 30)) > 50, 'driver angle drawn');
+  assert.ok((await colouredPixels(page, '.plot.steer canvas', [63, 185, 80], 30)) > 30, 'expert angle drawn');
+  assert.ok((await colouredPixels(page, '.plot.speed canvas', [240, 180, 41], 30)) > 50, 'speed drawn');
+  assert.ok((await colouredPixels(page, '.plot.torque canvas', [255, 123, 114], 30)) > 30, 'torque drawn');
+  assert.match(await page.textContent('table.metrics'), /cones hit/);
+  assert.match(await page.textContent('table.events'), /start/);
+  await page.screenshot({ path: join(outDir, 'review.png'), fullPage: true });
+
+  // Progress of the trainee across sessions.
+  await page.click('a[href^="#/progress/"]');
+  await page.waitForSelector('.plot.progress canvas');
+  assert.match(await page.textContent('table.progress-table'), /review/);
+  await page.screenshot({ path: join(outDir, 'progress.png') });
+
+  // Errors are shown in words: an unknown session.
+  await page.goto(`${server.url}/#/sessions/no-such-session`);
+  const err = await page.waitForSelector('.error');
+  assert.match(await err.textContent(), /no-such-session/);
+  assert.deepEqual(errors.filter((e) => !/404/.test(e)), []);
+  await page.close();
+});
+
+test('launch an automated run from the page and see its result', async () => {
+  const page = await context.newPage();
+  const errors = watch(page);
+  await page.goto(`${server.url}/#/runs`);
+  await page.waitForSelector('select[name=course] option[value=slalom]', { state: 'attached' });
+  await page.fill('input[name=trials]', '2');
+  await page.selectOption('select[name=mode]', 'autopilot');
+  await page.click('form button[type=submit]');
+  await page.waitForURL(/#\/runs\/[^/]+$/);
+  await poll(async () => (await page.getAttribute('main', 'data-run-status')) === 'done', { timeoutMs: 120000, intervalMs: 500, what: 'the run to finish' });
+  const rows = await page.$$('table.trials tbody tr');
+  assert.equal(rows.length, 2);
+  for (const r of rows) {
+    const cells = await r.$$eval('td', (tds) => tds.map((t) => t.textContent));
+    assert.equal(cells[1], 'yes', `trial completed: ${cells.join(' | ')}`);
+    assert.ok(await r.$('a[href^="#/sessions/"]'), 'trial links to its session');
+  }
+  await page.screenshot({ path: join(outDir, 'runs.png'), fullPage: true });
+  // The trial's session opens in the review.
+  await page.click('table.trials tbody tr a[href^="#/sessions/"]');
+  await poll(async () => (await page.getAttribute('main', 'data-plots')) === '4', { what: 'trial review charts' });
+  assert.deepEqual(errors, []);
+  await page.close();
+});
