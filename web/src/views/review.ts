@@ -6,6 +6,7 @@ import { api, errorText, withToken } from '../api/client';
 import { resolveCourse } from '../api/courses';
 import { getSession } from '../api/sessions';
 import type { SessionInfo, SummaryRecord, TickRecord } from '../api/types';
+import type { CourseDef } from '../lib/course';
 import { h, errorBox, formatDateTime } from '../lib/dom';
 import { columns, eventLabel, timedEvents } from '../lib/trace';
 import { degFromRad, fmt, formatLapTime, kmhFromMps } from '../lib/units';
@@ -14,6 +15,7 @@ import type { Cleanup } from '../router';
 import { rmsErrorDeg, scoreOf } from './drive/summary';
 
 export interface Trace {
+  meta?: { course?: CourseDef } | null;
   ticks: TickRecord[];
   summary?: SummaryRecord | null;
 }
@@ -52,7 +54,8 @@ export async function reviewPage(root: HTMLElement, params: Record<string, strin
     return;
   }
   root.replaceChildren();
-  const course = await resolveCourse(info.course, info.settings);
+  // The recording carries its course inline (it may have been a custom one).
+  const course = trace.meta?.course ?? (await resolveCourse(info.course, info.settings));
   const summary = info.summary ?? trace.summary ?? null;
   const cols = columns(trace.ticks);
   const events = timedEvents(trace.ticks);

@@ -21,11 +21,7 @@ export interface SessionChoices {
 /** The `POST /api/sessions` body for the form's choices. */
 export function createBody(c: SessionChoices): Record<string, unknown> {
   const guidance =
-    c.guidance === 'fading'
-      ? { mode: { kind: 'fading' } }
-      : c.guidance === 'off'
-        ? { mode: { kind: 'off' } }
-        : { mode: { kind: 'fixed', authority: c.guidance === 'half' ? 0.5 : 1 } };
+    c.guidance === 'half' ? { mode: 'fixed', authority: 0.5 } : c.guidance === 'fixed' ? { mode: 'fixed', authority: 1 } : { mode: c.guidance };
   const speed =
     c.speed === 'pedals'
       ? { kind: 'pedals', initial_speed_mps: 0 }
