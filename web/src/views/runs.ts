@@ -28,7 +28,7 @@ export function runBody(c: RunChoices): Record<string, unknown> {
     course: c.course,
     trials: c.trials,
     mode: c.mode,
-    speed: c.speed === 'random' ? { kind: 'random', seed: c.seed } : { kind: 'constant', kmh: c.kmh },
+    speed: c.speed === 'random' ? { kind: 'random' } : { kind: 'constant', kmh: c.kmh },
     seed: c.seed,
   };
   if (c.mode === 'trainee') {
