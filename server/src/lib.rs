@@ -5,6 +5,7 @@
 //! envelope) ← `session` (one run: sim + expert + guidance, recording) ←
 //! `dataset` / `api` (I/O adapters). The binary in `main.rs` only wires them.
 
+pub mod api;
 pub mod cli;
 pub mod dataset;
 pub mod expert;

@@ -4,7 +4,9 @@
 mod course;
 mod dataset;
 mod eval_model;
+mod openapi;
 mod run;
+mod serve;
 
 use std::process::ExitCode;
 
@@ -30,8 +32,12 @@ pub enum Command {
     Dataset(dataset::DatasetArgs),
     /// MSE and R² of an ONNX expert on a dataset's train and test splits (through tract).
     EvalModel(eval_model::EvalArgs),
+    /// Print the server's OpenAPI document (JSON) to stdout.
+    Openapi,
     /// Automated trials faster than real time (autopilot, simulated trainee, demo).
     Run(run::RunArgs),
+    /// Run the server: live sessions over WebSocket, REST API, recordings.
+    Serve(serve::ServeArgs),
 }
 
 /// Parse the command line and run; errors are printed with their causes.
@@ -41,7 +47,9 @@ pub fn main() -> ExitCode {
         Command::Course(cmd) => course::run(cmd),
         Command::Dataset(args) => dataset::run(args),
         Command::EvalModel(args) => eval_model::run(args),
+        Command::Openapi => openapi::run(),
         Command::Run(args) => run::run(args),
+        Command::Serve(args) => serve::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

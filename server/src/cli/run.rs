@@ -9,23 +9,16 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use anyhow::{Context, bail};
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
-use crate::dataset::mix_seed;
-use crate::expert::Expert;
-use crate::expert::cnn::{CnnExpert, CnnModel};
-use crate::expert::driver::HumanDriver;
+use crate::expert::cnn::CnnModel;
 use crate::expert::styles;
-use crate::guidance::{AuthorityMode, FadingParams, GuidanceConfig};
-use crate::session::live::{Pilot, Session, SessionSetup, SpeedControl};
+use crate::session::batch::{self, BatchSummary, ExpertChoice, SpeedSpec, TrialMode, TrialPlan};
 use crate::session::metrics::TrialMetrics;
 use crate::session::recorder::Recorder;
-use crate::session::trial::{MAX_TRIAL_S, run_trial};
+use crate::session::trial::run_trial;
 use crate::sim::course::Course;
-use crate::sim::plant::PlantParams;
-use crate::sim::speed_profile::{RandomProfileSpec, SpeedProfile};
+use crate::sim::speed_profile::SpeedProfile;
 
 /// Who drives.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, Serialize)]
@@ -39,6 +32,16 @@ pub enum RunMode {
     Demo,
 }
 
+impl From<RunMode> for TrialMode {
+    fn from(m: RunMode) -> Self {
+        match m {
+            RunMode::Autopilot => TrialMode::Autopilot,
+            RunMode::Trainee => TrialMode::Trainee,
+            RunMode::Demo => TrialMode::Demo,
+        }
+    }
+}
+
 /// Guidance authority for trainee runs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, Serialize)]
 #[serde(rename_all = "snake_case")]
@@ -49,6 +52,16 @@ pub enum GuidanceChoice {
     Fixed,
     /// Performance-based fading.
     Fading,
+}
+
+impl From<GuidanceChoice> for batch::GuidanceChoice {
+    fn from(g: GuidanceChoice) -> Self {
+        match g {
+            GuidanceChoice::Off => Self::Off,
+            GuidanceChoice::Fixed => Self::Fixed,
+            GuidanceChoice::Fading => Self::Fading,
+        }
+    }
 }
 
 /// Arguments of `drivecoach run`.
@@ -102,63 +115,32 @@ struct TrialLine {
 struct Report {
     mode: RunMode,
     trials: Vec<TrialLine>,
-    success_rate: f64,
-    completed: usize,
-    cone_free: usize,
-    mean_peak_wheel_angle_deg: f64,
-    mean_rms_steering_rate_degps: f64,
-    mean_reversal_rate_per_min: f64,
-    mean_peak_lateral_accel_mps2: f64,
-    mean_rms_error_vs_expert_deg: f64,
-    total_cones_hit: u32,
+    #[serde(flatten)]
+    summary: BatchSummary,
     wall_time_s: f64,
 }
 
-fn speed_for(spec: &str, rng: &mut ChaCha8Rng) -> anyhow::Result<SpeedProfile> {
+fn speed_for(spec: &str) -> anyhow::Result<SpeedSpec> {
     if spec == "random" {
-        return Ok(SpeedProfile::random(
-            &RandomProfileSpec::default(),
-            MAX_TRIAL_S,
-            rng,
-        ));
+        return Ok(SpeedSpec::Random);
     }
-    if let Some(kmh) = spec.strip_prefix("constant:") {
+    let speed = if let Some(kmh) = spec.strip_prefix("constant:") {
         let kmh: f64 = kmh
             .parse()
             .with_context(|| format!("--speed {spec}: not a number of km/h"))?;
-        let p = SpeedProfile::Constant {
-            speed_mps: kmh / 3.6,
-        };
-        p.validate().with_context(|| format!("--speed {spec}"))?;
-        return Ok(p);
-    }
-    let text = std::fs::read_to_string(spec)
-        .with_context(|| format!("--speed {spec}: reading the profile file"))?;
-    let p: SpeedProfile = serde_json::from_str(&text)
-        .with_context(|| format!("--speed {spec}: not a speed profile"))?;
-    p.validate().with_context(|| format!("--speed {spec}"))?;
-    Ok(p)
-}
-
-fn guidance_for(args: &RunArgs) -> GuidanceConfig {
-    let mode = match (args.mode, args.guidance) {
-        (RunMode::Autopilot, _) | (RunMode::Trainee, GuidanceChoice::Fixed) => {
-            AuthorityMode::Fixed { authority: 1.0 }
-        }
-        (RunMode::Demo, _) | (RunMode::Trainee, GuidanceChoice::Off) => AuthorityMode::Off,
-        (RunMode::Trainee, GuidanceChoice::Fading) => {
-            AuthorityMode::Fading(FadingParams::default())
-        }
+        SpeedSpec::Constant { kmh }
+    } else {
+        let text = std::fs::read_to_string(spec)
+            .with_context(|| format!("--speed {spec}: reading the profile file"))?;
+        let profile: SpeedProfile = serde_json::from_str(&text)
+            .with_context(|| format!("--speed {spec}: not a speed profile"))?;
+        SpeedSpec::Profile { profile }
     };
-    GuidanceConfig {
-        mode,
-        ..GuidanceConfig::default()
-    }
-}
-
-fn mean(xs: impl Iterator<Item = f64>) -> f64 {
-    let (s, n) = xs.fold((0.0, 0usize), |(s, n), x| (s + x, n + 1));
-    if n == 0 { 0.0 } else { s / n as f64 }
+    // Validate once up front (the profile does not depend on the trial).
+    speed
+        .profile(&mut rand::SeedableRng::seed_from_u64(0))
+        .with_context(|| format!("--speed {spec}"))?;
+    Ok(speed)
 }
 
 /// Run it.
@@ -174,13 +156,14 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
             CnnModel::load(&args.model)
                 .with_context(|| format!("loading model {}", args.model.display()))?,
         )
-    } else if styles::by_name(&args.expert).is_none() {
+    } else {
+        None
+    };
+    let Some(expert) = ExpertChoice::by_name(&args.expert, model.as_ref()) else {
         bail!(
             "--expert {}: expected `cnn` or one of d1, d2, d3, d4",
             args.expert
         );
-    } else {
-        None
     };
     let driver = styles::by_name(&args.driver).with_context(|| {
         format!(
@@ -188,37 +171,23 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
             args.driver
         )
     })?;
+    let plan = TrialPlan {
+        mode: args.mode.into(),
+        course,
+        speed: speed_for(&args.speed)?,
+        expert,
+        driver,
+        guidance: args.guidance.into(),
+        seed: args.seed,
+    };
     if let Some(out) = &args.out {
         std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     }
     let started = Instant::now();
     let mut lines = Vec::with_capacity(args.trials);
     for trial in 0..args.trials {
-        let seed = mix_seed(args.seed, trial as u64);
-        let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let profile = speed_for(&args.speed, &mut rng)?;
-        let expert: Box<dyn Expert> = match &model {
-            Some(m) => Box::new(CnnExpert::new(m)?),
-            None => Box::new(HumanDriver::new(
-                styles::by_name(&args.expert).unwrap_or_else(|| styles::expert(0)),
-                seed,
-            )),
-        };
-        let pilot = match args.mode {
-            RunMode::Autopilot => Pilot::HandsOff,
-            RunMode::Trainee | RunMode::Demo => {
-                Pilot::Simulated(Box::new(HumanDriver::new(driver.clone(), seed ^ 1)))
-            }
-        };
-        let setup = SessionSetup {
-            mode: format!("{:?}", args.mode).to_lowercase(),
-            course: course.clone(),
-            plant: PlantParams::default(),
-            guidance: guidance_for(&args),
-            speed: SpeedControl::Profile { profile },
-            seed,
-        };
-        let session = Session::new(setup, expert, pilot)?;
+        let seed = plan.trial_seed(trial);
+        let session = plan.session(trial)?;
         let outcome = match &args.out {
             Some(dir) => {
                 let path = dir.join(format!("trial{trial:04}.mcap"));
@@ -249,39 +218,29 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
             metrics: outcome.metrics,
         });
     }
-    let n = lines.len().max(1) as f64;
-    let ok = |l: &&TrialLine| {
-        l.metrics.completed && l.metrics.cones_hit == 0 && l.metrics.sets_entered == 0
-    };
+    let metrics: Vec<TrialMetrics> = lines.iter().map(|l| l.metrics.clone()).collect();
     let report = Report {
         mode: args.mode,
-        success_rate: lines.iter().filter(ok).count() as f64 / n,
-        completed: lines.iter().filter(|l| l.metrics.completed).count(),
-        cone_free: lines.iter().filter(ok).count(),
-        mean_peak_wheel_angle_deg: mean(lines.iter().map(|l| l.metrics.peak_wheel_angle_deg)),
-        mean_rms_steering_rate_degps: mean(lines.iter().map(|l| l.metrics.rms_steering_rate_degps)),
-        mean_reversal_rate_per_min: mean(lines.iter().map(|l| l.metrics.reversal_rate_per_min)),
-        mean_peak_lateral_accel_mps2: mean(lines.iter().map(|l| l.metrics.peak_lateral_accel_mps2)),
-        mean_rms_error_vs_expert_deg: mean(lines.iter().map(|l| l.metrics.rms_error_vs_expert_deg)),
-        total_cones_hit: lines.iter().map(|l| l.metrics.cones_hit).sum(),
+        summary: BatchSummary::of(&metrics),
         wall_time_s: started.elapsed().as_secs_f64(),
         trials: lines,
     };
     if args.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {
+        let s = &report.summary;
         println!(
             "{} trials: {} completed, {} cone-free (success {:.1} %), {} cones hit; means: peak θ {:.1}°, rms θ̇ {:.1}°/s, reversals {:.1}/min, peak a_y {:.2} m/s², rms error vs expert {:.2}°; {:.2} s wall",
             report.trials.len(),
-            report.completed,
-            report.cone_free,
-            100.0 * report.success_rate,
-            report.total_cones_hit,
-            report.mean_peak_wheel_angle_deg,
-            report.mean_rms_steering_rate_degps,
-            report.mean_reversal_rate_per_min,
-            report.mean_peak_lateral_accel_mps2,
-            report.mean_rms_error_vs_expert_deg,
+            s.completed,
+            s.cone_free,
+            100.0 * s.success_rate,
+            s.total_cones_hit,
+            s.mean_peak_wheel_angle_deg,
+            s.mean_rms_steering_rate_degps,
+            s.mean_reversal_rate_per_min,
+            s.mean_peak_lateral_accel_mps2,
+            s.mean_rms_error_vs_expert_deg,
             report.wall_time_s
         );
     }

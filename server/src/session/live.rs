@@ -82,6 +82,9 @@ pub struct Session {
     pilot: Pilot,
     input: DriverInput,
     expert_failures: u64,
+    /// Brakes fully whatever the speed control says (a paused session
+    /// stopping the car); set by the server's watchdog.
+    braking: bool,
 }
 
 impl std::fmt::Debug for Session {
@@ -122,7 +125,37 @@ impl Session {
             pilot,
             input: DriverInput::default(),
             expert_failures: 0,
+            braking: false,
         })
+    }
+
+    /// Back to the start line: run, guidance, expert and simulated driver
+    /// forgotten; the setup is kept.
+    pub fn restart(&mut self) {
+        let initial = match &self.setup.speed {
+            SpeedControl::Profile { profile } => profile.initial_speed_mps(),
+            SpeedControl::Pedals { initial_speed_mps } => *initial_speed_mps,
+        };
+        self.run = Run::new(self.setup.course.clone(), self.setup.plant.clone(), initial);
+        self.guidance.reset();
+        self.expert.reset();
+        if let Pilot::Simulated(driver) = &mut self.pilot {
+            Expert::reset(driver.as_mut());
+        }
+        self.input = DriverInput::default();
+        self.expert_failures = 0;
+        self.braking = false;
+    }
+
+    /// Brake fully (and ignore the throttle and any speed profile) until
+    /// called with `false`: how a paused session brings the car to a stop.
+    pub fn set_braking(&mut self, braking: bool) {
+        self.braking = braking;
+    }
+
+    /// The setup this session was made from.
+    pub fn setup(&self) -> &SessionSetup {
+        &self.setup
     }
 
     /// The run underneath (state, course, statistics).
@@ -202,6 +235,13 @@ impl Session {
             Pilot::Simulated(driver) => Some(driver.act(&obs)),
         };
         let (longitudinal, speed_command) = match &self.setup.speed {
+            _ if self.braking => (
+                Longitudinal::Pedals {
+                    throttle: 0.0,
+                    brake: 1.0,
+                },
+                None,
+            ),
             SpeedControl::Profile { profile } => {
                 let target = profile.speed_at(state.time.seconds());
                 (Longitudinal::Speed { target_mps: target }, Some(target))
@@ -235,15 +275,13 @@ impl Session {
             wheel,
             input: InputMsg {
                 hand_angle_rad: hand.map(|h| h.target_angle_rad),
-                throttle: if speed_command.is_none() {
-                    self.input.throttle
-                } else {
-                    0.0
+                throttle: match longitudinal {
+                    Longitudinal::Pedals { throttle, .. } => throttle,
+                    _ => 0.0,
                 },
-                brake: if speed_command.is_none() {
-                    self.input.brake
-                } else {
-                    0.0
+                brake: match longitudinal {
+                    Longitudinal::Pedals { brake, .. } => brake,
+                    _ => 0.0,
                 },
                 speed_command_mps: speed_command,
             },

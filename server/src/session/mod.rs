@@ -3,10 +3,13 @@
 //!
 //! `step` is pure; recording and transport are done by the caller.
 
+pub mod batch;
 pub mod live;
 pub mod messages;
 pub mod metrics;
 pub mod reader;
 pub mod recorder;
+pub mod repair;
 pub mod run;
 pub mod trial;
+pub mod watchdog;

@@ -54,7 +54,21 @@ pub struct Recorder<W: Write + Seek> {
     buffer: Vec<u8>,
 }
 
-fn schema_bytes<T: JsonSchema>() -> Result<Vec<u8>, RecordError> {
+/// Schema name of the summary channel.
+pub const SUMMARY_SCHEMA_NAME: &str = "drivecoach.Summary";
+
+/// The MCAP writer options of every recording (also used by the repair).
+pub fn recording_options() -> mcap::WriteOptions {
+    mcap::WriteOptions::new()
+        .compression(Some(mcap::Compression::Zstd))
+        .library(LIBRARY)
+        .profile("")
+        // Chunks are cut by our once-a-second flush; this is only a ceiling.
+        .chunk_size(Some(4 * 1024 * 1024))
+}
+
+/// The JSON Schema of `T` as channel schema bytes.
+pub fn schema_bytes<T: JsonSchema>() -> Result<Vec<u8>, RecordError> {
     serde_json::to_vec(&schemars::schema_for!(T)).map_err(|source| RecordError::Encode {
         topic: "schema",
         source,
@@ -64,13 +78,7 @@ fn schema_bytes<T: JsonSchema>() -> Result<Vec<u8>, RecordError> {
 impl<W: Write + Seek> Recorder<W> {
     /// Start a recording on `w` (channels and schemas are written up front).
     pub fn new(w: W) -> Result<Self, RecordError> {
-        let options = mcap::WriteOptions::new()
-            .compression(Some(mcap::Compression::Zstd))
-            .library(LIBRARY)
-            .profile("")
-            // Chunks are cut by our once-a-second flush; this is only a ceiling.
-            .chunk_size(Some(4 * 1024 * 1024));
-        let mut writer = options.create(w)?;
+        let mut writer = recording_options().create(w)?;
         let none = BTreeMap::new();
         let mut add = |name: &str, topic: &str, schema: Vec<u8>| -> Result<u16, RecordError> {
             let id = writer.add_schema(name, "jsonschema", &schema)?;
@@ -89,7 +97,7 @@ impl<W: Write + Seek> Recorder<W> {
             )?,
             event: add("drivecoach.Event", topics::EVENT, schema_bytes::<Event>()?)?,
             summary: add(
-                "drivecoach.Summary",
+                SUMMARY_SCHEMA_NAME,
                 topics::SUMMARY,
                 schema_bytes::<SummaryRecord>()?,
             )?,

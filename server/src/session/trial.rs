@@ -44,15 +44,8 @@ pub fn run_trial<W: Write + Seek>(
         }
         ticks.push(tick);
     }
-    let mut summary = session.summary();
     let metrics = trial_metrics(&ticks, session.finished());
-    if let Ok(serde_json::Value::Object(m)) = serde_json::to_value(&metrics) {
-        for (k, v) in m {
-            if let Some(x) = v.as_f64() {
-                summary.metrics.insert(k, x);
-            }
-        }
-    }
+    let summary = with_metrics(session.summary(), &metrics);
     if let Some(r) = recorder {
         r.finish(session.run().state().time, &summary)?;
     }
@@ -61,4 +54,17 @@ pub fn run_trial<W: Write + Seek>(
         summary,
         metrics,
     })
+}
+
+/// The summary with the trial metrics added to its `metrics` map (the
+/// numeric ones, by field name), as every finished recording carries them.
+pub fn with_metrics(mut summary: SummaryRecord, metrics: &TrialMetrics) -> SummaryRecord {
+    if let Ok(serde_json::Value::Object(m)) = serde_json::to_value(metrics) {
+        for (k, v) in m {
+            if let Some(x) = v.as_f64() {
+                summary.metrics.insert(k, x);
+            }
+        }
+    }
+    summary
 }

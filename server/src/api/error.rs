@@ -1,0 +1,179 @@
+//! The one error type of the HTTP API. Every variant has a stable,
+//! machine-readable code and an HTTP status; the body is always
+//! `{ "error": { "code", "message" } }`. Handlers return it; it is logged
+//! once, here, when it is a server fault (5xx).
+
+use aide::OperationOutput;
+use aide::generate::GenContext;
+use aide::openapi::{MediaType, Operation, Response as ApiResponse, SchemaObject};
+use axum::Json;
+use axum::http::StatusCode;
+use axum::response::{IntoResponse, Response};
+use schemars::JsonSchema;
+use serde::Serialize;
+
+/// An API error.
+#[derive(Debug, thiserror::Error)]
+pub enum ApiError {
+    /// The request is malformed or a value is out of range.
+    #[error("{0}")]
+    BadRequest(String),
+    /// An id is not in the id format (never looked up, never a path).
+    #[error("`{0}` is not a valid id")]
+    InvalidId(String),
+    /// No (valid) token.
+    #[error("missing or unknown token")]
+    Unauthorized,
+    /// The caller's role may not do this.
+    #[error("{0}")]
+    Forbidden(String),
+    /// The WebSocket's Origin is not allowed.
+    #[error("origin `{0}` may not open WebSockets here")]
+    BadOrigin(String),
+    /// No such resource (or not visible to the caller).
+    #[error("no {what} `{id}`")]
+    NotFound {
+        /// "session", "run", "recording".
+        what: &'static str,
+        /// The id asked for.
+        id: String,
+    },
+    /// No such route.
+    #[error("no route {0}")]
+    NoRoute(String),
+    /// The resource's state does not allow this.
+    #[error("{0}")]
+    Conflict(String),
+    /// Too many live sessions.
+    #[error("the server runs its maximum of {0} live sessions")]
+    TooManySessions(usize),
+    /// The body is larger than the limit.
+    #[error("request body larger than {0} bytes")]
+    PayloadTooLarge(usize),
+    /// The server is shutting down.
+    #[error("the server is shutting down")]
+    ShuttingDown,
+    /// The request took longer than the server allows.
+    #[error("the request took too long")]
+    Timeout,
+    /// A fault inside the server.
+    #[error("internal error: {0}")]
+    Internal(String),
+}
+
+impl ApiError {
+    /// The stable code.
+    pub fn code(&self) -> &'static str {
+        match self {
+            ApiError::BadRequest(_) => "bad_request",
+            ApiError::InvalidId(_) => "invalid_id",
+            ApiError::Unauthorized => "unauthorized",
+            ApiError::Forbidden(_) => "forbidden",
+            ApiError::BadOrigin(_) => "bad_origin",
+            ApiError::NotFound { .. } | ApiError::NoRoute(_) => "not_found",
+            ApiError::Conflict(_) => "conflict",
+            ApiError::TooManySessions(_) => "too_many_sessions",
+            ApiError::PayloadTooLarge(_) => "payload_too_large",
+            ApiError::ShuttingDown => "shutting_down",
+            ApiError::Timeout => "timeout",
+            ApiError::Internal(_) => "internal",
+        }
+    }
+
+    /// The HTTP status.
+    pub fn status(&self) -> StatusCode {
+        match self {
+            ApiError::BadRequest(_) | ApiError::InvalidId(_) => StatusCode::BAD_REQUEST,
+            ApiError::Unauthorized => StatusCode::UNAUTHORIZED,
+            ApiError::Forbidden(_) | ApiError::BadOrigin(_) => StatusCode::FORBIDDEN,
+            ApiError::NotFound { .. } | ApiError::NoRoute(_) => StatusCode::NOT_FOUND,
+            ApiError::Conflict(_) | ApiError::TooManySessions(_) => StatusCode::CONFLICT,
+            ApiError::PayloadTooLarge(_) => StatusCode::PAYLOAD_TOO_LARGE,
+            ApiError::ShuttingDown => StatusCode::SERVICE_UNAVAILABLE,
+            ApiError::Timeout => StatusCode::REQUEST_TIMEOUT,
+            ApiError::Internal(_) => StatusCode::INTERNAL_SERVER_ERROR,
+        }
+    }
+
+    /// A `NotFound` for a session.
+    pub fn no_session(id: impl ToString) -> Self {
+        ApiError::NotFound {
+            what: "session",
+            id: id.to_string(),
+        }
+    }
+
+    /// An internal error from anything displayable.
+    pub fn internal(e: impl std::fmt::Display) -> Self {
+        ApiError::Internal(e.to_string())
+    }
+}
+
+/// The error body.
+#[derive(Debug, Serialize, JsonSchema)]
+pub struct ErrorBody {
+    /// The error.
+    pub error: ErrorDetail,
+}
+
+/// Code and words.
+#[derive(Debug, Serialize, JsonSchema)]
+pub struct ErrorDetail {
+    /// Stable machine-readable code (`not_found`, `bad_request`, …).
+    pub code: String,
+    /// Human-readable explanation.
+    pub message: String,
+}
+
+impl IntoResponse for ApiError {
+    fn into_response(self) -> Response {
+        let status = self.status();
+        if status.is_server_error() && !matches!(self, ApiError::ShuttingDown) {
+            tracing::error!(code = self.code(), "{self}");
+        }
+        let body = ErrorBody {
+            error: ErrorDetail {
+                code: self.code().to_owned(),
+                message: self.to_string(),
+            },
+        };
+        (status, Json(body)).into_response()
+    }
+}
+
+impl OperationOutput for ApiError {
+    type Inner = ErrorBody;
+
+    fn operation_response(ctx: &mut GenContext, _op: &mut Operation) -> Option<ApiResponse> {
+        let schema = ctx.schema.subschema_for::<ErrorBody>();
+        Some(ApiResponse {
+            description: "an error: `{ error: { code, message } }` with a stable code".into(),
+            content: [(
+                "application/json".to_owned(),
+                MediaType {
+                    schema: Some(SchemaObject {
+                        json_schema: schema,
+                        external_docs: None,
+                        example: None,
+                    }),
+                    ..Default::default()
+                },
+            )]
+            .into_iter()
+            .collect(),
+            ..Default::default()
+        })
+    }
+
+    fn inferred_responses(
+        ctx: &mut GenContext,
+        op: &mut Operation,
+    ) -> Vec<(Option<aide::openapi::StatusCode>, ApiResponse)> {
+        Self::operation_response(ctx, op)
+            .map(|r| vec![(None, r)])
+            .unwrap_or_default()
+    }
+}
+
+/// Result of a handler.
+pub type ApiResult<T> = Result<T, ApiError>;

@@ -1,0 +1,505 @@
+//! The session index: an SQLite file in the data dir holding each
+//! session's metadata, settings, state and summary metrics, and each
+//! automated run. The schema is versioned with `PRAGMA user_version`;
+//! [`MIGRATIONS`] are applied in order, each in its own transaction, so an
+//! older data dir is upgraded in place. Synchronous: callers in async code
+//! use `spawn_blocking`.
+
+use std::path::Path;
+use std::sync::{Arc, Mutex};
+
+use rusqlite::{Connection, OptionalExtension, params};
+use serde::{Deserialize, Serialize};
+
+use super::store::SessionId;
+use crate::session::messages::SummaryRecord;
+
+/// Schema migrations; entry `k` takes `user_version` from `k` to `k + 1`.
+pub const MIGRATIONS: &[&str] = &[
+    // 1: sessions and runs.
+    "CREATE TABLE sessions (
+        id TEXT PRIMARY KEY NOT NULL,
+        owner TEXT NOT NULL,
+        trainee TEXT NOT NULL,
+        mode TEXT NOT NULL,
+        course TEXT NOT NULL,
+        created_at_ms INTEGER NOT NULL,
+        state TEXT NOT NULL,
+        settings TEXT NOT NULL,
+        summary TEXT,
+        run_id TEXT
+     );
+     CREATE INDEX sessions_trainee ON sessions (trainee);
+     CREATE INDEX sessions_created ON sessions (created_at_ms);
+     CREATE TABLE runs (
+        id TEXT PRIMARY KEY NOT NULL,
+        owner TEXT NOT NULL,
+        created_at_ms INTEGER NOT NULL,
+        body TEXT NOT NULL
+     );",
+    // 2: recording size, for listings.
+    "ALTER TABLE sessions ADD COLUMN recording_bytes INTEGER;",
+];
+
+/// Why the index failed.
+#[derive(Debug, thiserror::Error)]
+pub enum IndexError {
+    /// SQLite.
+    #[error("session index: {0}")]
+    Sql(#[from] rusqlite::Error),
+    /// A stored JSON column does not decode.
+    #[error("session index: bad JSON in {column}: {source}")]
+    Json {
+        /// Column.
+        column: &'static str,
+        /// Error.
+        source: serde_json::Error,
+    },
+    /// A thread holding the connection panicked.
+    #[error("session index: connection poisoned")]
+    Poisoned,
+}
+
+/// One session's row.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SessionRow {
+    /// Id.
+    pub id: SessionId,
+    /// Who created it.
+    pub owner: String,
+    /// Who drives (or for whom a run was made).
+    pub trainee: String,
+    /// trainee / autopilot / demo.
+    pub mode: String,
+    /// Course name ("inline" for an inline course).
+    pub course: String,
+    /// Creation time, ms since the Unix epoch.
+    pub created_at_ms: i64,
+    /// created / running / paused / finished / aborted.
+    pub state: String,
+    /// The settings in force (the creation request, resolved).
+    pub settings: serde_json::Value,
+    /// Summary metrics once finished.
+    pub summary: Option<SummaryRecord>,
+    /// The automated run it belongs to.
+    pub run_id: Option<SessionId>,
+    /// Size of the finished recording.
+    pub recording_bytes: Option<u64>,
+}
+
+/// A listing filter.
+#[derive(Debug, Clone, Default)]
+pub struct Filter {
+    /// Only this owner's (trainees see their own only).
+    pub owner: Option<String>,
+    /// Only this trainee's.
+    pub trainee: Option<String>,
+    /// Only this mode.
+    pub mode: Option<String>,
+    /// Created at or after, ms.
+    pub since_ms: Option<i64>,
+    /// Created before, ms.
+    pub until_ms: Option<i64>,
+    /// At most this many, newest first.
+    pub limit: u32,
+}
+
+/// The index.
+#[derive(Debug, Clone)]
+pub struct Index {
+    conn: Arc<Mutex<Connection>>,
+}
+
+fn json_col<T: serde::de::DeserializeOwned>(
+    column: &'static str,
+    text: Option<String>,
+) -> Result<Option<T>, IndexError> {
+    text.map(|t| serde_json::from_str(&t).map_err(|source| IndexError::Json { column, source }))
+        .transpose()
+}
+
+const SESSION_COLUMNS: &str = "id, owner, trainee, mode, course, created_at_ms, state, settings, summary, run_id, recording_bytes";
+
+type RawRow = (
+    String,
+    String,
+    String,
+    String,
+    String,
+    i64,
+    String,
+    String,
+    Option<String>,
+    Option<String>,
+    Option<i64>,
+);
+
+fn raw(r: &rusqlite::Row<'_>) -> rusqlite::Result<RawRow> {
+    Ok((
+        r.get(0)?,
+        r.get(1)?,
+        r.get(2)?,
+        r.get(3)?,
+        r.get(4)?,
+        r.get(5)?,
+        r.get(6)?,
+        r.get(7)?,
+        r.get(8)?,
+        r.get(9)?,
+        r.get(10)?,
+    ))
+}
+
+fn decode(r: RawRow) -> Result<SessionRow, IndexError> {
+    let bad_id = |_| IndexError::Sql(rusqlite::Error::InvalidQuery);
+    Ok(SessionRow {
+        id: SessionId::parse(&r.0).map_err(bad_id)?,
+        owner: r.1,
+        trainee: r.2,
+        mode: r.3,
+        course: r.4,
+        created_at_ms: r.5,
+        state: r.6,
+        settings: serde_json::from_str(&r.7).map_err(|source| IndexError::Json {
+            column: "settings",
+            source,
+        })?,
+        summary: json_col("summary", r.8)?,
+        run_id: r
+            .9
+            .map(|s| SessionId::parse(&s))
+            .transpose()
+            .map_err(bad_id)?,
+        recording_bytes: r.10.map(|b| b.max(0) as u64),
+    })
+}
+
+impl Index {
+    /// Open (create, migrate) the index at `path`.
+    pub fn open(path: &Path) -> Result<Self, IndexError> {
+        Self::from_connection(Connection::open(path)?)
+    }
+
+    /// An index in memory (tests).
+    pub fn in_memory() -> Result<Self, IndexError> {
+        Self::from_connection(Connection::open_in_memory()?)
+    }
+
+    fn from_connection(mut conn: Connection) -> Result<Self, IndexError> {
+        // WAL: readers do not block the writer; NORMAL sync is durable
+        // enough for an index that can be rebuilt from the recordings.
+        conn.pragma_update(None, "journal_mode", "WAL")?;
+        conn.pragma_update(None, "synchronous", "NORMAL")?;
+        conn.busy_timeout(std::time::Duration::from_secs(5))?;
+        migrate(&mut conn)?;
+        Ok(Self {
+            conn: Arc::new(Mutex::new(conn)),
+        })
+    }
+
+    fn with<T>(
+        &self,
+        f: impl FnOnce(&Connection) -> Result<T, IndexError>,
+    ) -> Result<T, IndexError> {
+        let conn = self.conn.lock().map_err(|_| IndexError::Poisoned)?;
+        f(&conn)
+    }
+
+    /// The schema version in force.
+    pub fn version(&self) -> Result<i64, IndexError> {
+        self.with(|c| Ok(c.pragma_query_value(None, "user_version", |r| r.get(0))?))
+    }
+
+    /// Add (or replace) a session.
+    pub fn put(&self, row: &SessionRow) -> Result<(), IndexError> {
+        let summary = row
+            .summary
+            .as_ref()
+            .map(serde_json::to_string)
+            .transpose()
+            .map_err(|source| IndexError::Json {
+                column: "summary",
+                source,
+            })?;
+        self.with(|c| {
+            c.execute(
+                &format!(
+                    "INSERT OR REPLACE INTO sessions ({SESSION_COLUMNS}) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11)"
+                ),
+                params![
+                    row.id.to_string(),
+                    row.owner,
+                    row.trainee,
+                    row.mode,
+                    row.course,
+                    row.created_at_ms,
+                    row.state,
+                    row.settings.to_string(),
+                    summary,
+                    row.run_id.map(|r| r.to_string()),
+                    row.recording_bytes.map(|b| b as i64),
+                ],
+            )?;
+            Ok(())
+        })
+    }
+
+    /// Change a session's state.
+    pub fn set_state(&self, id: SessionId, state: &str) -> Result<(), IndexError> {
+        self.with(|c| {
+            c.execute(
+                "UPDATE sessions SET state = ?2 WHERE id = ?1",
+                params![id.to_string(), state],
+            )?;
+            Ok(())
+        })
+    }
+
+    /// Record the end of a session.
+    pub fn finish(
+        &self,
+        id: SessionId,
+        state: &str,
+        summary: &SummaryRecord,
+        recording_bytes: Option<u64>,
+    ) -> Result<(), IndexError> {
+        let summary = serde_json::to_string(summary).map_err(|source| IndexError::Json {
+            column: "summary",
+            source,
+        })?;
+        self.with(|c| {
+            c.execute(
+                "UPDATE sessions SET state = ?2, summary = ?3, recording_bytes = ?4 WHERE id = ?1",
+                params![
+                    id.to_string(),
+                    state,
+                    summary,
+                    recording_bytes.map(|b| b as i64)
+                ],
+            )?;
+            Ok(())
+        })
+    }
+
+    /// One session.
+    pub fn get(&self, id: SessionId) -> Result<Option<SessionRow>, IndexError> {
+        let r = self.with(|c| {
+            Ok(c.query_row(
+                &format!("SELECT {SESSION_COLUMNS} FROM sessions WHERE id = ?1"),
+                [id.to_string()],
+                raw,
+            )
+            .optional()?)
+        })?;
+        r.map(decode).transpose()
+    }
+
+    /// Sessions matching `f`, newest first.
+    pub fn list(&self, f: &Filter) -> Result<Vec<SessionRow>, IndexError> {
+        let rows = self.with(|c| {
+            let mut stmt = c.prepare_cached(&format!(
+                "SELECT {SESSION_COLUMNS} FROM sessions
+                 WHERE (?1 IS NULL OR owner = ?1) AND (?2 IS NULL OR trainee = ?2)
+                   AND (?3 IS NULL OR mode = ?3) AND (?4 IS NULL OR created_at_ms >= ?4)
+                   AND (?5 IS NULL OR created_at_ms < ?5)
+                 ORDER BY created_at_ms DESC, id LIMIT ?6"
+            ))?;
+            let rows = stmt
+                .query_map(
+                    params![f.owner, f.trainee, f.mode, f.since_ms, f.until_ms, f.limit],
+                    raw,
+                )?
+                .collect::<Result<Vec<_>, _>>()?;
+            Ok(rows)
+        })?;
+        rows.into_iter().map(decode).collect()
+    }
+
+    /// Sessions the index says are not over (after a crash: none is live).
+    pub fn unfinished(&self) -> Result<Vec<SessionId>, IndexError> {
+        let ids: Vec<String> = self.with(|c| {
+            let mut stmt = c.prepare(
+                "SELECT id FROM sessions WHERE state NOT IN ('finished', 'aborted') ORDER BY id",
+            )?;
+            let ids = stmt
+                .query_map([], |r| r.get(0))?
+                .collect::<Result<Vec<_>, _>>()?;
+            Ok(ids)
+        })?;
+        Ok(ids
+            .iter()
+            .filter_map(|s| SessionId::parse(s).ok())
+            .collect())
+    }
+
+    /// Remove a session's row.
+    pub fn delete(&self, id: SessionId) -> Result<bool, IndexError> {
+        self.with(|c| Ok(c.execute("DELETE FROM sessions WHERE id = ?1", [id.to_string()])? > 0))
+    }
+
+    /// Store a run (its whole status document).
+    pub fn put_run<T: Serialize>(
+        &self,
+        id: SessionId,
+        owner: &str,
+        created_at_ms: i64,
+        body: &T,
+    ) -> Result<(), IndexError> {
+        let body = serde_json::to_string(body).map_err(|source| IndexError::Json {
+            column: "runs.body",
+            source,
+        })?;
+        self.with(|c| {
+            c.execute(
+                "INSERT OR REPLACE INTO runs (id, owner, created_at_ms, body) VALUES (?1, ?2, ?3, ?4)",
+                params![id.to_string(), owner, created_at_ms, body],
+            )?;
+            Ok(())
+        })
+    }
+
+    /// One run's status document and owner.
+    pub fn get_run<T: serde::de::DeserializeOwned>(
+        &self,
+        id: SessionId,
+    ) -> Result<Option<(String, T)>, IndexError> {
+        let r: Option<(String, String)> = self.with(|c| {
+            Ok(c.query_row(
+                "SELECT owner, body FROM runs WHERE id = ?1",
+                [id.to_string()],
+                |r| Ok((r.get(0)?, r.get(1)?)),
+            )
+            .optional()?)
+        })?;
+        r.map(|(owner, body)| {
+            serde_json::from_str(&body)
+                .map(|b| (owner, b))
+                .map_err(|source| IndexError::Json {
+                    column: "runs.body",
+                    source,
+                })
+        })
+        .transpose()
+    }
+
+    /// Runs, newest first (of one owner if given).
+    pub fn list_runs<T: serde::de::DeserializeOwned>(
+        &self,
+        owner: Option<&str>,
+        limit: u32,
+    ) -> Result<Vec<T>, IndexError> {
+        let bodies: Vec<String> = self.with(|c| {
+            let mut stmt = c.prepare_cached(
+                "SELECT body FROM runs WHERE (?1 IS NULL OR owner = ?1) ORDER BY created_at_ms DESC, id LIMIT ?2",
+            )?;
+            let rows = stmt
+                .query_map(params![owner, limit], |r| r.get(0))?
+                .collect::<Result<Vec<_>, _>>()?;
+            Ok(rows)
+        })?;
+        bodies
+            .iter()
+            .map(|b| {
+                serde_json::from_str(b).map_err(|source| IndexError::Json {
+                    column: "runs.body",
+                    source,
+                })
+            })
+            .collect()
+    }
+}
+
+fn migrate(conn: &mut Connection) -> Result<(), IndexError> {
+    let version: i64 = conn.pragma_query_value(None, "user_version", |r| r.get(0))?;
+    for (k, sql) in MIGRATIONS.iter().enumerate().skip(version.max(0) as usize) {
+        let tx = conn.transaction()?;
+        tx.execute_batch(sql)?;
+        tx.pragma_update(None, "user_version", k as i64 + 1)?;
+        tx.commit()?;
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn row(owner: &str, mode: &str, at: i64) -> SessionRow {
+        SessionRow {
+            id: SessionId::new(),
+            owner: owner.into(),
+            trainee: owner.into(),
+            mode: mode.into(),
+            course: "slalom".into(),
+            created_at_ms: at,
+            state: "running".into(),
+            settings: serde_json::json!({ "mode": mode }),
+            summary: None,
+            run_id: None,
+            recording_bytes: None,
+        }
+    }
+
+    #[test]
+    fn migrations_reach_the_latest_version_once() -> Result<(), IndexError> {
+        let dir = tempfile::tempdir().map_err(|_| IndexError::Poisoned)?;
+        let path = dir.path().join(super::super::store::INDEX_FILE);
+        let ix = Index::open(&path)?;
+        assert_eq!(ix.version()?, MIGRATIONS.len() as i64);
+        let r = row("ana", "trainee", 5);
+        ix.put(&r)?;
+        drop(ix);
+        // Reopening applies nothing twice and keeps the data.
+        let ix = Index::open(&path)?;
+        assert_eq!(ix.version()?, MIGRATIONS.len() as i64);
+        assert_eq!(ix.get(r.id)?, Some(r));
+        Ok(())
+    }
+
+    #[test]
+    fn filters_select_by_owner_mode_and_time() -> Result<(), IndexError> {
+        let ix = Index::in_memory()?;
+        let a = row("ana", "trainee", 1000);
+        let b = row("bob", "autopilot", 2000);
+        let c = row("ana", "autopilot", 3000);
+        for r in [&a, &b, &c] {
+            ix.put(r)?;
+        }
+        let ids = |f: Filter| -> Result<Vec<SessionId>, IndexError> {
+            Ok(ix
+                .list(&Filter { limit: 100, ..f })?
+                .into_iter()
+                .map(|r| r.id)
+                .collect())
+        };
+        assert_eq!(ids(Filter::default())?, vec![c.id, b.id, a.id]);
+        assert_eq!(
+            ids(Filter {
+                owner: Some("ana".into()),
+                ..Filter::default()
+            })?,
+            vec![c.id, a.id]
+        );
+        assert_eq!(
+            ids(Filter {
+                mode: Some("autopilot".into()),
+                ..Filter::default()
+            })?,
+            vec![c.id, b.id]
+        );
+        assert_eq!(
+            ids(Filter {
+                since_ms: Some(1500),
+                until_ms: Some(3000),
+                ..Filter::default()
+            })?,
+            vec![b.id]
+        );
+        assert_eq!(ix.unfinished()?.len(), 3);
+        ix.set_state(a.id, "aborted")?;
+        assert_eq!(ix.unfinished()?.len(), 2);
+        assert!(ix.delete(a.id)?);
+        assert!(!ix.delete(a.id)?);
+        Ok(())
+    }
+}

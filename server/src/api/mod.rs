@@ -1,0 +1,207 @@
+//! The HTTP/WebSocket server: axum routes and their adapters — auth,
+//! sessions, the live loops' hub, automated runs, the MCAP store and its
+//! SQLite index, metrics and the OpenAPI document. The domain lives in
+//! `session`, `guidance`, `expert`, `sim`; this layer only wires it to the
+//! network, the disk and the clock.
+//!
+//! [`app`] builds the router from an [`AppState`] (tests call it
+//! in-process); [`run`] serves it on a listener until `shutdown` resolves,
+//! then ends every live session (recordings finished, sockets closed) and
+//! waits for automated trials in flight. Log policy: ERROR = data lost,
+//! WARN = recovered (watchdog, repair), INFO = lifecycle; tokens are never
+//! logged (spans carry the path, not the query).
+
+pub mod auth;
+pub mod config;
+pub mod driving;
+pub mod error;
+pub mod extract;
+pub mod hub;
+pub mod index;
+pub mod live;
+pub mod metrics;
+pub mod misc;
+pub mod openapi;
+pub mod protocol;
+pub mod recording;
+pub mod recover;
+pub mod runs;
+pub mod sessions;
+pub mod settings;
+pub mod store;
+pub mod ws;
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::time::Duration;
+
+use axum::Router;
+use tokio::net::TcpListener;
+use tokio::sync::watch;
+
+use crate::expert::cnn::CnnModel;
+use auth::Auth;
+use config::ServerConfig;
+use hub::Hub;
+use index::Index;
+use metrics::Metrics;
+use runs::Runs;
+use store::Store;
+
+/// Largest request body, bytes: an inline course is a few KiB; 256 KiB
+/// refuses floods early.
+pub const MAX_BODY_BYTES: usize = 256 * 1024;
+
+/// Longest a plain HTTP request may take (WebSockets and streaming
+/// downloads are not bound by it once their response has started).
+pub const REQUEST_TIMEOUT: Duration = Duration::from_secs(30);
+
+/// How long shutdown waits for WebSocket tasks to send their close frames.
+pub const WS_CLOSE_WAIT: Duration = Duration::from_secs(5);
+
+/// Counts running tasks (WebSocket connections) so shutdown can wait.
+#[derive(Debug, Default)]
+pub struct TaskCounter {
+    count: watch::Sender<usize>,
+}
+
+/// Held while a counted task runs.
+#[derive(Debug)]
+pub struct TaskGuard(Arc<TaskCounter>);
+
+impl Drop for TaskGuard {
+    fn drop(&mut self) {
+        self.0.count.send_modify(|n| *n = n.saturating_sub(1));
+    }
+}
+
+impl TaskCounter {
+    /// Count one more task until the guard drops.
+    pub fn enter(self: &Arc<Self>) -> TaskGuard {
+        self.count.send_modify(|n| *n += 1);
+        TaskGuard(Arc::clone(self))
+    }
+
+    /// Running tasks.
+    pub fn running(&self) -> usize {
+        *self.count.borrow()
+    }
+
+    /// Wait until none runs.
+    pub async fn idle(&self) {
+        let mut rx = self.count.subscribe();
+        let _ = rx.wait_for(|n| *n == 0).await;
+    }
+}
+
+/// Everything the handlers share.
+#[derive(Debug, Clone)]
+pub struct AppState {
+    /// Who is who.
+    pub auth: Arc<Auth>,
+    /// The configuration.
+    pub config: Arc<ServerConfig>,
+    /// Recordings on disk.
+    pub store: Store,
+    /// The session index.
+    pub index: Index,
+    /// Live sessions.
+    pub hub: Arc<Hub>,
+    /// Automated runs.
+    pub runs: Arc<Runs>,
+    /// Prometheus metrics.
+    pub metrics: Arc<Metrics>,
+    /// The CNN, if loaded (shared plan).
+    pub model: Option<Arc<CnnModel>>,
+    /// WebSocket tasks.
+    pub ws_tasks: Arc<TaskCounter>,
+    /// The built web app, served with an SPA fallback if present.
+    pub web_dir: Option<PathBuf>,
+}
+
+/// Why the server could not start.
+#[derive(Debug, thiserror::Error)]
+pub enum StartError {
+    /// The data dir.
+    #[error(transparent)]
+    Store(#[from] store::StoreError),
+    /// The index.
+    #[error(transparent)]
+    Index(#[from] index::IndexError),
+    /// Crash recovery.
+    #[error(transparent)]
+    Recover(#[from] recover::RecoverError),
+}
+
+impl AppState {
+    /// Open the data dir and its index, repair what a crash left behind,
+    /// and build the state.
+    pub fn open(
+        data_dir: &Path,
+        config: ServerConfig,
+        model: Option<Arc<CnnModel>>,
+        web_dir: Option<PathBuf>,
+    ) -> Result<Self, StartError> {
+        let store = Store::open(data_dir)?;
+        let index = Index::open(&data_dir.join(store::INDEX_FILE))?;
+        let recovery = recover::recover(&store, &index)?;
+        if !recovery.repaired.is_empty() || !recovery.damaged.is_empty() {
+            tracing::warn!(
+                repaired = recovery.repaired.len(),
+                damaged = recovery.damaged.len(),
+                "crash recovery"
+            );
+        }
+        Ok(Self {
+            auth: Arc::new(Auth::new(&config.auth)),
+            hub: Arc::new(Hub::new(config.limits.max_live_sessions)),
+            runs: Arc::new(Runs::new(config.limits.run_workers)),
+            config: Arc::new(config),
+            store,
+            index,
+            metrics: Arc::new(Metrics::new()),
+            model,
+            ws_tasks: Arc::new(TaskCounter::default()),
+            web_dir: web_dir.filter(|d| d.is_dir()),
+        })
+    }
+
+    /// End every live session (recordings finished, sockets closed with a
+    /// reason) and wait for automated trials in flight.
+    pub async fn shutdown(&self) {
+        tracing::info!(live = self.hub.len(), "shutting down");
+        self.hub.shutdown().await;
+        self.runs.shutdown().await;
+        if tokio::time::timeout(WS_CLOSE_WAIT, self.ws_tasks.idle())
+            .await
+            .is_err()
+        {
+            tracing::warn!(
+                open = self.ws_tasks.running(),
+                "websockets still open after shutdown wait"
+            );
+        }
+    }
+}
+
+/// The router with every route and layer.
+pub fn app(state: AppState) -> Router {
+    openapi::router(state)
+}
+
+/// Serve `state` on `listener` until `shutdown` resolves; then shut down
+/// gracefully (see [`AppState::shutdown`]).
+pub async fn run(
+    listener: TcpListener,
+    state: AppState,
+    shutdown: impl std::future::Future<Output = ()> + Send + 'static,
+) -> std::io::Result<()> {
+    let router = app(state.clone());
+    let closing = state.clone();
+    axum::serve(listener, router)
+        .with_graceful_shutdown(async move {
+            shutdown.await;
+            closing.shutdown().await;
+        })
+        .await
+}

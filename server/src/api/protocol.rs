@@ -1,0 +1,321 @@
+//! The WebSocket messages (see `docs/protocol.md`): what a driver sends,
+//! what the server sends back, and the checks on every incoming frame.
+//! Serde + JSON Schema types, published in the OpenAPI document.
+
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
+
+use crate::session::live::DriverInput;
+use crate::session::messages::{SummaryRecord, TickRecord};
+
+/// Largest client frame the protocol accepts, bytes. An input message is
+/// under 100 bytes; 4 KiB leaves room for any sane client and keeps a
+/// flood of large frames cheap to refuse (answered with an error frame).
+pub const MAX_WS_MESSAGE_BYTES: usize = 4096;
+
+/// Frames above this are cut off by the WebSocket layer itself (the
+/// connection is closed with 1009 "message too big"); between
+/// [`MAX_WS_MESSAGE_BYTES`] and this the session answers with an error frame.
+pub const WS_HARD_LIMIT_BYTES: usize = 64 * 1024;
+
+/// `steer_axis` ±1 maps to this hand angle, rad: 450° lock / 2.5 = 180°,
+/// a comfortable range for a mouse or gamepad axis.
+pub const STEER_AXIS_RANGE_RAD: f64 = 450.0 / 2.5 * std::f64::consts::PI / 180.0;
+
+/// Largest |hand angle| accepted, rad (the wheel's lock, 450°, plus margin).
+pub const MAX_HAND_ANGLE_RAD: f64 = 2.0 * std::f64::consts::TAU;
+
+/// Session lifecycle.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum SessionState {
+    /// Waiting for `start`.
+    Created,
+    /// The loop steps at 30 Hz.
+    Running,
+    /// Paused (by the driver, the watchdog or a disconnect).
+    Paused,
+    /// Over, recording finished.
+    Finished,
+    /// Over without finishing (grace period expired, server shut down, crash repaired).
+    Aborted,
+}
+
+impl SessionState {
+    /// The name stored in the index.
+    pub fn name(self) -> &'static str {
+        match self {
+            SessionState::Created => "created",
+            SessionState::Running => "running",
+            SessionState::Paused => "paused",
+            SessionState::Finished => "finished",
+            SessionState::Aborted => "aborted",
+        }
+    }
+
+    /// Over.
+    pub fn is_over(self) -> bool {
+        matches!(self, SessionState::Finished | SessionState::Aborted)
+    }
+}
+
+/// A driver's control command.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum ControlCommand {
+    /// Start (or resume after a pause).
+    Start,
+    /// Pause: the simulation stops.
+    Pause,
+    /// Back to the start line (the recording goes on).
+    Reset,
+    /// End the session: summary, recording finished.
+    Finish,
+}
+
+impl ControlCommand {
+    /// Name as recorded.
+    pub fn name(self) -> &'static str {
+        match self {
+            ControlCommand::Start => "start",
+            ControlCommand::Pause => "pause",
+            ControlCommand::Reset => "reset",
+            ControlCommand::Finish => "finish",
+        }
+    }
+}
+
+/// Client → server.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
+pub enum ClientMsg {
+    /// The driver's hands and feet. Give `hand_angle_rad` or `steer_axis`
+    /// (neither or null = hands off).
+    Input {
+        /// Hand angle, rad, positive = left.
+        #[serde(default)]
+        hand_angle_rad: Option<f64>,
+        /// Normalised steering axis in [−1, 1] (±`STEER_AXIS_RANGE_RAD`).
+        #[serde(default)]
+        steer_axis: Option<f64>,
+        /// Throttle in [0, 1].
+        #[serde(default)]
+        throttle: f64,
+        /// Brake in [0, 1].
+        #[serde(default)]
+        brake: f64,
+    },
+    /// A control command.
+    Control {
+        /// The command.
+        command: ControlCommand,
+    },
+}
+
+/// Server → client.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(tag = "type", rename_all = "snake_case")]
+pub enum ServerMsg {
+    /// The state after a tick (every tick while running).
+    State {
+        /// Lifecycle state.
+        session_state: SessionState,
+        /// Time since the (last) start, s.
+        lap_time_s: f64,
+        /// Cones hit so far.
+        cones_hit: u32,
+        /// The tick record (as recorded).
+        tick: TickRecord,
+    },
+    /// The lifecycle state changed (or, on connect, what it is).
+    Status {
+        /// New state.
+        session_state: SessionState,
+        /// Why: `connected`, `start`, `pause`, `reset`, `watchdog`, `disconnected`, `resumed`, `finished`, `shutdown`, …
+        reason: String,
+        /// `driver` or `viewer` (on connect).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        role: Option<String>,
+    },
+    /// The end: the run's metrics.
+    Summary {
+        /// The summary record (as recorded).
+        summary: SummaryRecord,
+    },
+    /// A frame was refused; the session goes on.
+    Error {
+        /// Stable code: `bad_message`, `bad_value`, `too_large`, `read_only`, `busy`, `not_allowed`.
+        code: String,
+        /// Words.
+        message: String,
+    },
+}
+
+impl ServerMsg {
+    /// An error frame.
+    pub fn error(code: &str, message: impl Into<String>) -> Self {
+        ServerMsg::Error {
+            code: code.to_owned(),
+            message: message.into(),
+        }
+    }
+}
+
+/// Why a client frame was refused: the error frame's code and words.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Refusal {
+    /// Stable code.
+    pub code: &'static str,
+    /// Words.
+    pub message: String,
+}
+
+fn refuse(code: &'static str, message: impl Into<String>) -> Refusal {
+    Refusal {
+        code,
+        message: message.into(),
+    }
+}
+
+/// A checked client frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Incoming {
+    /// New input.
+    Input(DriverInput),
+    /// A command.
+    Control(ControlCommand),
+}
+
+fn unit(name: &str, v: f64) -> Result<f64, Refusal> {
+    if (0.0..=1.0).contains(&v) {
+        Ok(v)
+    } else {
+        Err(refuse(
+            "bad_value",
+            format!("{name} must be in [0, 1], got {v}"),
+        ))
+    }
+}
+
+/// Parse and check one text frame.
+pub fn parse_client(text: &str) -> Result<Incoming, Refusal> {
+    if text.len() > MAX_WS_MESSAGE_BYTES {
+        return Err(refuse(
+            "too_large",
+            format!(
+                "frame of {} bytes; the limit is {MAX_WS_MESSAGE_BYTES}",
+                text.len()
+            ),
+        ));
+    }
+    let msg: ClientMsg =
+        serde_json::from_str(text).map_err(|e| refuse("bad_message", e.to_string()))?;
+    match msg {
+        ClientMsg::Control { command } => Ok(Incoming::Control(command)),
+        ClientMsg::Input {
+            hand_angle_rad,
+            steer_axis,
+            throttle,
+            brake,
+        } => {
+            let hand = match (hand_angle_rad, steer_axis) {
+                (Some(_), Some(_)) => {
+                    return Err(refuse(
+                        "bad_value",
+                        "give hand_angle_rad or steer_axis, not both",
+                    ));
+                }
+                (Some(a), None) if a.is_finite() && a.abs() <= MAX_HAND_ANGLE_RAD => Some(a),
+                (Some(a), None) => {
+                    return Err(refuse(
+                        "bad_value",
+                        format!("hand_angle_rad must be within ±{MAX_HAND_ANGLE_RAD:.3}, got {a}"),
+                    ));
+                }
+                (None, Some(s)) if (-1.0..=1.0).contains(&s) => Some(s * STEER_AXIS_RANGE_RAD),
+                (None, Some(s)) => {
+                    return Err(refuse(
+                        "bad_value",
+                        format!("steer_axis must be in [-1, 1], got {s}"),
+                    ));
+                }
+                (None, None) => None,
+            };
+            Ok(Incoming::Input(DriverInput {
+                hand_angle_rad: hand,
+                throttle: unit("throttle", throttle)?,
+                brake: unit("brake", brake)?,
+            }))
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn good_frames_parse() {
+        let i = parse_client(r#"{"type":"input","hand_angle_rad":0.1,"throttle":0.3,"brake":0}"#);
+        assert_eq!(
+            i,
+            Ok(Incoming::Input(DriverInput {
+                hand_angle_rad: Some(0.1),
+                throttle: 0.3,
+                brake: 0.0
+            }))
+        );
+        let Ok(Incoming::Input(a)) = parse_client(r#"{"type":"input","steer_axis":-0.5}"#) else {
+            panic!("steer_axis frame refused");
+        };
+        assert_eq!(a.hand_angle_rad, Some(-0.5 * STEER_AXIS_RANGE_RAD));
+        assert!((STEER_AXIS_RANGE_RAD - std::f64::consts::PI).abs() < 1e-12);
+        assert_eq!(
+            parse_client(r#"{"type":"control","command":"finish"}"#),
+            Ok(Incoming::Control(ControlCommand::Finish))
+        );
+        let hands_off = parse_client(r#"{"type":"input","hand_angle_rad":null}"#);
+        assert_eq!(hands_off, Ok(Incoming::Input(DriverInput::default())));
+    }
+
+    #[test]
+    fn bad_frames_are_refused_with_a_code() {
+        let code = |t: &str| parse_client(t).err().map(|r| r.code);
+        assert_eq!(code("{"), Some("bad_message"));
+        assert_eq!(code(r#"{"type":"warp","speed":9}"#), Some("bad_message"));
+        assert_eq!(
+            code(r#"{"type":"input","hand_angle_rad":NaN}"#),
+            Some("bad_message")
+        );
+        assert_eq!(
+            code(r#"{"type":"input","hand_angle_rad":1e400}"#),
+            Some("bad_message")
+        );
+        assert_eq!(
+            code(r#"{"type":"input","hand_angle_rad":1e300}"#),
+            Some("bad_value")
+        );
+        assert_eq!(
+            code(r#"{"type":"input","throttle":1.5}"#),
+            Some("bad_value")
+        );
+        assert_eq!(
+            code(r#"{"type":"input","steer_axis":2}"#),
+            Some("bad_value")
+        );
+        assert_eq!(
+            code(r#"{"type":"input","steer_axis":0,"hand_angle_rad":0}"#),
+            Some("bad_value")
+        );
+        assert_eq!(code(r#"{"type":"input","extra":1}"#), Some("bad_message"));
+        assert_eq!(
+            code(r#"{"type":"control","command":"explode"}"#),
+            Some("bad_message")
+        );
+        let big = format!(
+            r#"{{"type":"input","pad":"{}"}}"#,
+            "x".repeat(MAX_WS_MESSAGE_BYTES)
+        );
+        assert_eq!(code(&big), Some("too_large"));
+    }
+}

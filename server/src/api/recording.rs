@@ -1,0 +1,250 @@
+//! The recording writer of a live session: an OS thread that owns the MCAP
+//! [`Recorder`] and the partial file, fed through a bounded channel, so a
+//! slow disk never stalls the 30 Hz loop (the loop only `try_send`s; when
+//! the queue is full the message is dropped, counted and logged — data
+//! loss, so ERROR). On `Finish` it adds the trial metrics to the summary,
+//! finishes the file, syncs it and renames `<id>.mcap.partial` to
+//! `<id>.mcap`, then answers on a oneshot channel.
+
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::mpsc::{Receiver, SyncSender, TrySendError, sync_channel};
+
+use tokio::sync::oneshot;
+
+use super::metrics::Metrics;
+use super::store::{SessionId, Store};
+use crate::session::messages::{Event, MetaRecord, SummaryRecord, TickRecord};
+use crate::session::metrics::trial_metrics;
+use crate::session::recorder::{RecordError, Recorder};
+use crate::session::trial::with_metrics;
+use crate::sim::time::SimTime;
+
+/// Messages the writer may fall behind by: ten seconds of ticks. More
+/// means the disk is failing, not slow, and memory must stay bounded.
+pub const WRITER_QUEUE: usize = 300;
+
+/// What the loop sends.
+#[derive(Debug)]
+pub enum WriterMsg {
+    /// One tick at recording time `time`.
+    Tick(SimTime, Box<TickRecord>),
+    /// An event between ticks.
+    Event(SimTime, Event),
+    /// The run restarted: metrics start again.
+    Reset,
+    /// The end.
+    Finish {
+        /// Recording time of the summary.
+        time: SimTime,
+        /// The session's summary (trial metrics are added here).
+        summary: Box<SummaryRecord>,
+        /// Crossed the finish line.
+        completed: bool,
+        /// Where the answer goes.
+        reply: oneshot::Sender<Result<Finished, WriterError>>,
+    },
+}
+
+/// A finished recording.
+#[derive(Debug, Clone)]
+pub struct Finished {
+    /// The summary written (with the trial metrics).
+    pub summary: SummaryRecord,
+    /// The file.
+    pub path: PathBuf,
+    /// Its size.
+    pub bytes: u64,
+}
+
+/// Why the writer failed.
+#[derive(Debug, thiserror::Error)]
+pub enum WriterError {
+    /// Encoding or MCAP trouble.
+    #[error(transparent)]
+    Record(#[from] RecordError),
+    /// File trouble.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The error.
+        source: std::io::Error,
+    },
+    /// The writer thread is gone.
+    #[error("the recording writer stopped")]
+    Gone,
+}
+
+/// The loop's end of the writer.
+#[derive(Debug)]
+pub struct RecordingWriter {
+    tx: Option<SyncSender<WriterMsg>>,
+    metrics: Arc<Metrics>,
+    dropped: u64,
+}
+
+impl RecordingWriter {
+    /// Create `<id>.mcap.partial`, write the meta record and start the thread.
+    pub fn start(
+        store: &Store,
+        id: SessionId,
+        meta: &MetaRecord,
+        metrics: Arc<Metrics>,
+    ) -> Result<Self, WriterError> {
+        let path = store.partial_path(id);
+        let io = |source| WriterError::Io {
+            path: path.clone(),
+            source,
+        };
+        let file = File::create(&path).map_err(io)?;
+        let mut recorder = Recorder::new(BufWriter::new(file))?;
+        recorder.meta(SimTime::default(), meta)?;
+        let (tx, rx) = sync_channel(WRITER_QUEUE);
+        let store = store.clone();
+        std::thread::Builder::new()
+            .name(format!("rec-{id}"))
+            .spawn(move || write_loop(recorder, rx, store, id))
+            .map_err(io)?;
+        Ok(Self {
+            tx: Some(tx),
+            metrics,
+            dropped: 0,
+        })
+    }
+
+    fn send(&mut self, msg: WriterMsg) {
+        let Some(tx) = &self.tx else { return };
+        match tx.try_send(msg) {
+            Ok(()) => {}
+            Err(TrySendError::Full(_)) => {
+                self.dropped += 1;
+                self.metrics.recording_dropped.inc();
+                if self.dropped.is_power_of_two() {
+                    tracing::error!(
+                        dropped = self.dropped,
+                        "recording writer is behind; messages dropped"
+                    );
+                }
+            }
+            Err(TrySendError::Disconnected(_)) => {
+                tracing::error!(
+                    "recording writer stopped; the rest of the session is not recorded"
+                );
+                self.tx = None;
+            }
+        }
+    }
+
+    /// Record a tick.
+    pub fn tick(&mut self, time: SimTime, tick: TickRecord) {
+        self.send(WriterMsg::Tick(time, Box::new(tick)));
+    }
+
+    /// Record an event outside a tick.
+    pub fn event(&mut self, time: SimTime, event: Event) {
+        self.send(WriterMsg::Event(time, event));
+    }
+
+    /// The run restarted.
+    pub fn reset(&mut self) {
+        self.send(WriterMsg::Reset);
+    }
+
+    /// Finish the recording (waits for the writer, not for the loop's clock).
+    pub async fn finish(
+        mut self,
+        time: SimTime,
+        summary: SummaryRecord,
+        completed: bool,
+    ) -> Result<Finished, WriterError> {
+        let tx = self.tx.take().ok_or(WriterError::Gone)?;
+        let (reply, answer) = oneshot::channel();
+        let msg = WriterMsg::Finish {
+            time,
+            summary: Box::new(summary),
+            completed,
+            reply,
+        };
+        // The finish must not be dropped: a blocking send on a helper thread.
+        tokio::task::spawn_blocking(move || tx.send(msg))
+            .await
+            .map_err(|_| WriterError::Gone)?
+            .map_err(|_| WriterError::Gone)?;
+        answer.await.map_err(|_| WriterError::Gone)?
+    }
+}
+
+fn write_loop(
+    mut recorder: Recorder<BufWriter<File>>,
+    rx: Receiver<WriterMsg>,
+    store: Store,
+    id: SessionId,
+) {
+    let mut ticks: Vec<TickRecord> = Vec::with_capacity(4096);
+    let mut failed = false;
+    while let Ok(msg) = rx.recv() {
+        let result = match msg {
+            WriterMsg::Tick(time, tick) => {
+                let r = recorder.tick(time, &tick);
+                ticks.push(*tick);
+                r
+            }
+            WriterMsg::Event(time, event) => recorder.event(time, &event),
+            WriterMsg::Reset => {
+                ticks.clear();
+                Ok(())
+            }
+            WriterMsg::Finish {
+                time,
+                summary,
+                completed,
+                reply,
+            } => {
+                let summary = with_metrics(*summary, &trial_metrics(&ticks, completed));
+                // The receiver may be gone (shutdown timeout); the file is done anyway.
+                let _ = reply.send(finish(recorder, time, summary, &store, id));
+                return;
+            }
+        };
+        if let Err(e) = result
+            && !failed
+        {
+            failed = true;
+            tracing::error!(session = %id, "recording failed: {e}");
+        }
+    }
+    // The loop went away without finishing: leave the partial file for the
+    // start-up repair, but make sure what we have is on disk.
+    tracing::error!(session = %id, "session loop ended without finishing its recording");
+}
+
+fn finish(
+    recorder: Recorder<BufWriter<File>>,
+    time: SimTime,
+    summary: SummaryRecord,
+    store: &Store,
+    id: SessionId,
+) -> Result<Finished, WriterError> {
+    let partial = store.partial_path(id);
+    let io = |source| WriterError::Io {
+        path: partial.clone(),
+        source,
+    };
+    let writer = recorder.finish(time, &summary)?;
+    let file = writer.into_inner().map_err(|e| io(e.into_error()))?;
+    file.sync_all().map_err(io)?;
+    let bytes = file.metadata().map_err(io)?.len();
+    drop(file);
+    let path = store.publish(&partial, id).map_err(|e| WriterError::Io {
+        path: e.path,
+        source: e.source,
+    })?;
+    Ok(Finished {
+        summary,
+        path,
+        bytes,
+    })
+}

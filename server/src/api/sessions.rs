@@ -1,0 +1,378 @@
+//! Session routes: create (a live session with its loop and recording),
+//! list and get (index + live state), delete (instructors), download the
+//! recording and its JSON trace. Handlers check access and translate; the
+//! work is in `settings`, `hub`, `index`, `store`.
+
+use std::sync::Arc;
+
+use axum::Json;
+use axum::extract::{Path, Query, State};
+use axum::http::{HeaderMap, StatusCode};
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
+use time::OffsetDateTime;
+use time::format_description::well_known::Rfc3339;
+
+use super::AppState;
+use super::auth::Caller;
+use super::driving::Driving;
+use super::error::{ApiError, ApiResult};
+use super::extract::ApiJson;
+use super::index::{Filter, SessionRow};
+use super::live::LiveSession;
+use super::protocol::SessionState;
+use super::recording::RecordingWriter;
+use super::settings::CreateSession;
+use super::store::SessionId;
+use crate::session::messages::{Event, MetaRecord, SummaryRecord, TickRecord, topics};
+use crate::session::reader::read_topic;
+
+/// Most sessions one listing returns.
+pub const MAX_LIST: u32 = 1000;
+
+/// The `{id}` of a path.
+#[derive(Debug, Deserialize, JsonSchema)]
+pub struct IdPath {
+    /// Session id.
+    pub id: String,
+}
+
+impl IdPath {
+    /// The parsed id.
+    pub fn parse(&self) -> Result<SessionId, ApiError> {
+        SessionId::parse(&self.id)
+    }
+}
+
+/// A session as the API shows it.
+#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
+pub struct SessionView {
+    /// Id.
+    pub id: SessionId,
+    /// Creator.
+    pub owner: String,
+    /// Trainee.
+    pub trainee: String,
+    /// trainee / autopilot / demo.
+    pub mode: String,
+    /// Course name.
+    pub course: String,
+    /// Creation time, RFC 3339.
+    pub created_at: String,
+    /// Lifecycle state.
+    pub state: SessionState,
+    /// Has a running loop (WebSocket available).
+    pub live: bool,
+    /// Settings in force.
+    pub settings: serde_json::Value,
+    /// Summary metrics once over.
+    pub summary: Option<SummaryRecord>,
+    /// The automated run it belongs to.
+    pub run_id: Option<SessionId>,
+    /// Recording size once finished, bytes.
+    pub recording_bytes: Option<u64>,
+}
+
+/// `201` body of `POST /api/sessions`.
+#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
+pub struct CreatedSession {
+    /// Id.
+    pub id: SessionId,
+    /// Where to connect the WebSocket.
+    pub ws_url: String,
+    /// The session.
+    pub session: SessionView,
+}
+
+/// Listing filters.
+#[derive(Debug, Default, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct ListQuery {
+    /// Only this trainee's.
+    pub trainee: Option<String>,
+    /// Only this mode.
+    pub mode: Option<String>,
+    /// Created at or after (RFC 3339).
+    pub since: Option<String>,
+    /// Created before (RFC 3339).
+    pub until: Option<String>,
+    /// Only live (true) or only not live (false).
+    pub live: Option<bool>,
+    /// At most this many (default and maximum 1000), newest first.
+    pub limit: Option<u32>,
+    /// (The WebSocket token parameter, ignored here.)
+    pub token: Option<String>,
+}
+
+/// Milliseconds since the epoch, now.
+pub fn now_ms() -> i64 {
+    (OffsetDateTime::now_utc().unix_timestamp_nanos() / 1_000_000) as i64
+}
+
+/// RFC 3339 of a millisecond time.
+pub fn rfc3339(ms: i64) -> String {
+    OffsetDateTime::from_unix_timestamp_nanos(i128::from(ms) * 1_000_000)
+        .ok()
+        .and_then(|t| t.format(&Rfc3339).ok())
+        .unwrap_or_default()
+}
+
+fn parse_time(what: &str, s: &str) -> Result<i64, ApiError> {
+    OffsetDateTime::parse(s, &Rfc3339)
+        .map(|t| (t.unix_timestamp_nanos() / 1_000_000) as i64)
+        .map_err(|e| ApiError::BadRequest(format!("{what}: not an RFC 3339 time: {e}")))
+}
+
+/// The API view of an index row, with the live state if it has a loop.
+pub fn view(row: SessionRow, live: Option<&LiveSession>) -> SessionView {
+    let state = match live {
+        Some(l) => l.state(),
+        None => match row.state.as_str() {
+            "finished" => SessionState::Finished,
+            "created" => SessionState::Created,
+            "running" => SessionState::Running,
+            "paused" => SessionState::Paused,
+            _ => SessionState::Aborted,
+        },
+    };
+    SessionView {
+        id: row.id,
+        owner: row.owner,
+        trainee: row.trainee,
+        mode: row.mode,
+        course: row.course,
+        created_at: rfc3339(row.created_at_ms),
+        state,
+        live: live.is_some(),
+        settings: row.settings,
+        summary: row.summary,
+        run_id: row.run_id,
+        recording_bytes: row.recording_bytes,
+    }
+}
+
+/// Run blocking index work off the async threads.
+pub async fn blocking<T: Send + 'static>(
+    f: impl FnOnce() -> Result<T, ApiError> + Send + 'static,
+) -> Result<T, ApiError> {
+    tokio::task::spawn_blocking(f)
+        .await
+        .map_err(ApiError::internal)?
+}
+
+/// A session the caller may see, or 404.
+pub async fn visible(state: &AppState, caller: &Caller, id: SessionId) -> ApiResult<SessionRow> {
+    let index = state.index.clone();
+    let row = blocking(move || index.get(id).map_err(ApiError::internal)).await?;
+    match row {
+        Some(r) if caller.may_see(&r.owner) => Ok(r),
+        _ => Err(ApiError::no_session(id)),
+    }
+}
+
+fn ws_url(headers: &HeaderMap, id: SessionId) -> String {
+    let path = format!("/api/sessions/{id}/ws");
+    let host = headers
+        .get(axum::http::header::HOST)
+        .and_then(|h| h.to_str().ok());
+    let secure = headers
+        .get("x-forwarded-proto")
+        .and_then(|h| h.to_str().ok())
+        .is_some_and(|p| p.eq_ignore_ascii_case("https"));
+    match host {
+        Some(h) => format!("{}://{h}{path}", if secure { "wss" } else { "ws" }),
+        None => path,
+    }
+}
+
+/// `POST /api/sessions`.
+pub async fn create(
+    State(state): State<AppState>,
+    caller: Caller,
+    headers: HeaderMap,
+    ApiJson(req): ApiJson<CreateSession>,
+) -> ApiResult<(StatusCode, Json<CreatedSession>)> {
+    if !caller.is_instructor() && req.trainee.as_ref().is_some_and(|t| *t != caller.name) {
+        return Err(ApiError::Forbidden(
+            "trainees create sessions for themselves only".into(),
+        ));
+    }
+    state.hub.admit()?;
+    let resolved = req.resolve(&caller.name, state.model.as_ref())?;
+    let id = SessionId::new();
+    let row = SessionRow {
+        id,
+        owner: caller.name.clone(),
+        trainee: resolved.trainee.clone(),
+        mode: req.mode.name().to_owned(),
+        course: resolved.course.clone(),
+        created_at_ms: now_ms(),
+        state: SessionState::Created.name().to_owned(),
+        settings: resolved.settings.clone(),
+        summary: None,
+        run_id: None,
+        recording_bytes: None,
+    };
+    let meta: MetaRecord = resolved.session.meta();
+    let (store, index, metrics, put) = (
+        state.store.clone(),
+        state.index.clone(),
+        Arc::clone(&state.metrics),
+        row.clone(),
+    );
+    let writer = blocking(move || {
+        index.put(&put).map_err(ApiError::internal)?;
+        RecordingWriter::start(&store, id, &meta, metrics).map_err(ApiError::internal)
+    })
+    .await?;
+    let (live, channels) = LiveSession::new(id, caller.name.clone());
+    let driving = Driving::new(
+        resolved.session,
+        writer,
+        state.config.watchdog,
+        resolved.expects_input,
+        Arc::clone(&state.metrics),
+        std::time::Duration::ZERO,
+    );
+    state.hub.start(
+        Arc::clone(&live),
+        driving,
+        channels,
+        state.index.clone(),
+        Arc::clone(&state.metrics),
+    );
+    tracing::info!(session = %id, owner = %caller.name, mode = req.mode.name(), "session created");
+    let body = CreatedSession {
+        id,
+        ws_url: ws_url(&headers, id),
+        session: view(row, Some(&live)),
+    };
+    Ok((StatusCode::CREATED, Json(body)))
+}
+
+/// `GET /api/sessions`.
+pub async fn list(
+    State(state): State<AppState>,
+    caller: Caller,
+    Query(q): Query<ListQuery>,
+) -> ApiResult<Json<Vec<SessionView>>> {
+    let filter = Filter {
+        owner: (!caller.is_instructor()).then(|| caller.name.clone()),
+        trainee: q.trainee,
+        mode: q.mode,
+        since_ms: q
+            .since
+            .as_deref()
+            .map(|s| parse_time("since", s))
+            .transpose()?,
+        until_ms: q
+            .until
+            .as_deref()
+            .map(|s| parse_time("until", s))
+            .transpose()?,
+        limit: q.limit.unwrap_or(MAX_LIST).min(MAX_LIST),
+    };
+    let index = state.index.clone();
+    let rows = blocking(move || index.list(&filter).map_err(ApiError::internal)).await?;
+    let views = rows
+        .into_iter()
+        .map(|r| {
+            let live = state.hub.get(r.id);
+            view(r, live.as_deref())
+        })
+        .filter(|v| q.live.is_none_or(|l| l == v.live))
+        .collect();
+    Ok(Json(views))
+}
+
+/// `GET /api/sessions/{id}`.
+pub async fn get_one(
+    State(state): State<AppState>,
+    caller: Caller,
+    Path(p): Path<IdPath>,
+) -> ApiResult<Json<SessionView>> {
+    let id = p.parse()?;
+    let row = visible(&state, &caller, id).await?;
+    let live = state.hub.get(id);
+    Ok(Json(view(row, live.as_deref())))
+}
+
+/// `DELETE /api/sessions/{id}` (instructors; not while live).
+pub async fn delete(
+    State(state): State<AppState>,
+    caller: Caller,
+    Path(p): Path<IdPath>,
+) -> ApiResult<StatusCode> {
+    let id = p.parse()?;
+    if !caller.is_instructor() {
+        return Err(ApiError::Forbidden(
+            "only instructors delete sessions".into(),
+        ));
+    }
+    visible(&state, &caller, id).await?;
+    if state.hub.get(id).is_some() {
+        return Err(ApiError::Conflict(
+            "the session is live; finish it first".into(),
+        ));
+    }
+    let (index, store) = (state.index.clone(), state.store.clone());
+    blocking(move || {
+        store.delete(id).map_err(ApiError::internal)?;
+        index.delete(id).map_err(ApiError::internal)
+    })
+    .await?;
+    tracing::info!(session = %id, by = %caller.name, "session deleted");
+    Ok(StatusCode::NO_CONTENT)
+}
+
+/// The finished recording's path for a visible session.
+pub async fn recording_path(
+    state: &AppState,
+    caller: &Caller,
+    id: SessionId,
+) -> ApiResult<std::path::PathBuf> {
+    visible(state, caller, id).await?;
+    if state.hub.get(id).is_some() {
+        return Err(ApiError::Conflict(
+            "the session is live; its recording is not finished".into(),
+        ));
+    }
+    state.store.recording(id).ok_or(ApiError::NotFound {
+        what: "recording",
+        id: id.to_string(),
+    })
+}
+
+/// A recording as JSON, for plots.
+#[derive(Debug, Serialize, Deserialize, JsonSchema)]
+pub struct Trace {
+    /// The run's parameters.
+    pub meta: Option<MetaRecord>,
+    /// Every tick.
+    pub ticks: Vec<TickRecord>,
+    /// Every event (also inside the ticks; here with those between ticks).
+    pub events: Vec<Event>,
+    /// The summary.
+    pub summary: Option<SummaryRecord>,
+}
+
+/// `GET /api/sessions/{id}/trace`.
+pub async fn trace(
+    State(state): State<AppState>,
+    caller: Caller,
+    Path(p): Path<IdPath>,
+) -> ApiResult<Json<Trace>> {
+    let id = p.parse()?;
+    let path = recording_path(&state, &caller, id).await?;
+    let trace = blocking(move || {
+        let bad = |e: crate::session::reader::ReadError| ApiError::internal(e);
+        Ok(Trace {
+            meta: read_topic(&path, topics::META).map_err(bad)?.pop(),
+            ticks: read_topic(&path, topics::TICK).map_err(bad)?,
+            events: read_topic(&path, topics::EVENT).map_err(bad)?,
+            summary: read_topic(&path, topics::SUMMARY).map_err(bad)?.pop(),
+        })
+    })
+    .await?;
+    Ok(Json(trace))
+}

@@ -1,0 +1,105 @@
+//! `drivecoach serve`: parse the options, set up logging, load the model
+//! and configuration, bind, print the bound URL on stdout
+//! (`listening on http://ADDR`, so scripts can use port 0) and hand over
+//! to `api::run` until Ctrl-C or SIGTERM.
+
+use std::io::Write;
+use std::path::PathBuf;
+use std::sync::Arc;
+
+use anyhow::Context;
+
+use crate::api::config::ServerConfig;
+use crate::api::{AppState, run as serve};
+use crate::expert::cnn::CnnModel;
+
+/// Arguments of `drivecoach serve`.
+#[derive(Debug, clap::Args)]
+pub struct ServeArgs {
+    /// Address to listen on (port 0 picks a free one).
+    #[arg(long, default_value = "127.0.0.1:8080")]
+    pub addr: String,
+    /// Where recordings and the session index live.
+    #[arg(long, default_value = "sessions")]
+    pub data_dir: PathBuf,
+    /// ONNX expert model; if the file is absent the server runs with the
+    /// synthetic experts only (`expert: "d1"`…`"d4"`).
+    #[arg(long, default_value = "models/expert.onnx")]
+    pub model: PathBuf,
+    /// Configuration file (TOML: auth, watchdog, limits). Without one the
+    /// server is unauthenticated: every caller is the local instructor.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// The built web app to serve (with SPA fallback), if the folder exists.
+    #[arg(long, default_value = "web/dist")]
+    pub web_dir: PathBuf,
+}
+
+async fn shutdown_signal() {
+    let ctrl_c = async {
+        // If the handler cannot be installed, only SIGTERM stops us.
+        if tokio::signal::ctrl_c().await.is_err() {
+            std::future::pending::<()>().await;
+        }
+    };
+    #[cfg(unix)]
+    let term = async {
+        match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
+            Ok(mut s) => {
+                s.recv().await;
+            }
+            Err(_) => std::future::pending::<()>().await,
+        }
+    };
+    #[cfg(not(unix))]
+    let term = std::future::pending::<()>();
+    tokio::select! {
+        () = ctrl_c => {},
+        () = term => {},
+    }
+}
+
+/// Run it.
+pub fn run(args: ServeArgs) -> anyhow::Result<()> {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| "info,tower_http=warn".into()),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    let config = match &args.config {
+        Some(path) => ServerConfig::load(path)?,
+        None => ServerConfig::default(),
+    };
+    let model: Option<Arc<CnnModel>> = if args.model.exists() {
+        Some(
+            CnnModel::load(&args.model)
+                .with_context(|| format!("loading model {}", args.model.display()))?,
+        )
+    } else {
+        tracing::warn!(model = %args.model.display(), "no model file: synthetic experts only");
+        None
+    };
+    let state = AppState::open(&args.data_dir, config, model, Some(args.web_dir.clone()))
+        .with_context(|| format!("opening the data dir {}", args.data_dir.display()))?;
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()
+        .context("starting the async runtime")?;
+    runtime.block_on(async move {
+        let listener = tokio::net::TcpListener::bind(&args.addr)
+            .await
+            .with_context(|| format!("binding {}", args.addr))?;
+        let addr = listener.local_addr()?;
+        {
+            let mut out = std::io::stdout().lock();
+            writeln!(out, "listening on http://{addr}")?;
+            out.flush()?;
+        }
+        tracing::info!(%addr, data_dir = %args.data_dir.display(), "serving");
+        serve(listener, state, shutdown_signal()).await?;
+        tracing::info!("stopped");
+        anyhow::Ok(())
+    })
+}

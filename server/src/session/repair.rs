@@ -1,0 +1,247 @@
+//! Repairing a recording cut off by a crash: every complete message of the
+//! damaged file (the recorder flushes a chunk once a second) is copied
+//! verbatim into a new, valid MCAP file, followed by a summary computed
+//! from the surviving ticks (marked `repaired`). Reads and writes the two
+//! files it is given; choosing names and indexing is the caller's job.
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use super::messages::{Event, MetaRecord, SummaryRecord, TickRecord, topics};
+use super::metrics::trial_metrics;
+use super::recorder::{SUMMARY_SCHEMA_NAME, recording_options, schema_bytes};
+use super::trial::with_metrics;
+use crate::sim::collision::{Footprint, off_road};
+use crate::sim::time::SimTime;
+
+/// Why a recording could not be repaired.
+#[derive(Debug, thiserror::Error)]
+pub enum RepairError {
+    /// File system trouble.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The error.
+        source: std::io::Error,
+    },
+    /// Not even the start of an MCAP file (nothing to keep).
+    #[error("{path}: not an MCAP recording: {source}")]
+    NotMcap {
+        /// The file.
+        path: PathBuf,
+        /// The reader's error.
+        source: mcap::McapError,
+    },
+    /// Writing the repaired file failed.
+    #[error("writing {path}: {source}")]
+    Write {
+        /// The file.
+        path: PathBuf,
+        /// The writer's error.
+        source: mcap::McapError,
+    },
+}
+
+/// What a repair kept.
+#[derive(Debug, Clone)]
+pub struct Repaired {
+    /// Messages copied.
+    pub messages: usize,
+    /// The run's parameters, if the meta record survived.
+    pub meta: Option<MetaRecord>,
+    /// The summary written at the end (computed from the surviving ticks).
+    pub summary: SummaryRecord,
+}
+
+struct Kept {
+    channel: Arc<mcap::Channel<'static>>,
+    sequence: u32,
+    log_time: u64,
+    publish_time: u64,
+    data: Vec<u8>,
+}
+
+/// Copy every readable message of `damaged` into a new recording at `out`
+/// and append a summary.
+pub fn repair(damaged: &Path, out: &Path) -> Result<Repaired, RepairError> {
+    let bytes = std::fs::read(damaged).map_err(|source| RepairError::Io {
+        path: damaged.to_owned(),
+        source,
+    })?;
+    let not_mcap = |source| RepairError::NotMcap {
+        path: damaged.to_owned(),
+        source,
+    };
+    let stream =
+        mcap::MessageStream::new_with_options(&bytes, mcap::read::Options::IgnoreEndMagic.into())
+            .map_err(not_mcap)?;
+    // Channels are re-created with owned data so the kept messages outlive `bytes`.
+    let mut channels: BTreeMap<u16, Arc<mcap::Channel<'static>>> = BTreeMap::new();
+    let mut kept = Vec::new();
+    // The stream ends with an error where the file was cut: keep what came before.
+    for message in stream.map_while(Result::ok) {
+        let channel = channels
+            .entry(message.channel.id)
+            .or_insert_with(|| Arc::new(owned_channel(&message.channel)))
+            .clone();
+        kept.push(Kept {
+            channel,
+            sequence: message.sequence,
+            log_time: message.log_time,
+            publish_time: message.publish_time,
+            data: message.data.into_owned(),
+        });
+    }
+    let decode = |topic: &'static str| kept.iter().filter(move |k| k.channel.topic == topic);
+    let meta: Option<MetaRecord> =
+        decode(topics::META).find_map(|k| serde_json::from_slice(&k.data).ok());
+    let ticks: Vec<TickRecord> = decode(topics::TICK)
+        .filter_map(|k| serde_json::from_slice(&k.data).ok())
+        .collect();
+    let summary = summary_of(&ticks, meta.as_ref());
+
+    let write_err = |source| RepairError::Write {
+        path: out.to_owned(),
+        source,
+    };
+    let file = File::create(out).map_err(|source| RepairError::Io {
+        path: out.to_owned(),
+        source,
+    })?;
+    let mut writer = recording_options()
+        .create(BufWriter::new(file))
+        .map_err(write_err)?;
+    for k in &kept {
+        writer
+            .write(&mcap::Message {
+                channel: Arc::clone(&k.channel),
+                sequence: k.sequence,
+                log_time: k.log_time,
+                publish_time: k.publish_time,
+                data: k.data.as_slice().into(),
+            })
+            .map_err(write_err)?;
+    }
+    if !kept.iter().any(|k| k.channel.topic == topics::SUMMARY) {
+        let schema_id = channels
+            .values()
+            .filter_map(|c| c.schema.as_ref().map(|s| s.id))
+            .max()
+            .unwrap_or(0)
+            + 1;
+        let channel_id = channels.keys().max().copied().unwrap_or(0) + 1;
+        let schema = schema_bytes::<SummaryRecord>().unwrap_or_default();
+        let channel = Arc::new(mcap::Channel {
+            id: channel_id,
+            topic: topics::SUMMARY.to_owned(),
+            schema: Some(Arc::new(mcap::Schema {
+                id: schema_id,
+                name: SUMMARY_SCHEMA_NAME.to_owned(),
+                encoding: "jsonschema".to_owned(),
+                data: schema.into(),
+            })),
+            message_encoding: "json".to_owned(),
+            metadata: BTreeMap::new(),
+        });
+        let last = kept.iter().map(|k| k.log_time).max().unwrap_or(0);
+        let time = last.max(SimTime::from_ticks(summary.ticks).nanos());
+        let data = serde_json::to_vec(&summary).unwrap_or_default();
+        writer
+            .write(&mcap::Message {
+                channel,
+                sequence: kept.len() as u32 + 1,
+                log_time: time,
+                publish_time: time,
+                data: data.into(),
+            })
+            .map_err(write_err)?;
+    }
+    writer.finish().map_err(write_err)?;
+    let mut inner = writer.into_inner();
+    let io_err = |source| RepairError::Io {
+        path: out.to_owned(),
+        source,
+    };
+    inner.flush().map_err(io_err)?;
+    inner.get_ref().sync_all().map_err(io_err)?;
+    Ok(Repaired {
+        messages: kept.len(),
+        meta,
+        summary,
+    })
+}
+
+fn owned_channel(c: &mcap::Channel<'_>) -> mcap::Channel<'static> {
+    mcap::Channel {
+        id: c.id,
+        topic: c.topic.clone(),
+        schema: c.schema.as_ref().map(|s| {
+            Arc::new(mcap::Schema {
+                id: s.id,
+                name: s.name.clone(),
+                encoding: s.encoding.clone(),
+                data: s.data.to_vec().into(),
+            })
+        }),
+        message_encoding: c.message_encoding.clone(),
+        metadata: c.metadata.clone(),
+    }
+}
+
+/// The summary of the ticks since the last restart (tick 0), as far as it
+/// can be recomputed from the recording; `metrics.repaired = 1`.
+pub fn summary_of(all: &[TickRecord], meta: Option<&MetaRecord>) -> SummaryRecord {
+    let start = all.iter().rposition(|t| t.tick == 0).unwrap_or(0);
+    let ticks = all.get(start..).unwrap_or_default();
+    let events = || ticks.iter().flat_map(|t| &t.events);
+    let completed = events().any(|e| matches!(e, Event::Finished));
+    let off_road_ticks = meta.map_or(0, |m| {
+        let v = &m.plant.vehicle;
+        let ahead = v.footprint_centre_ahead_m();
+        ticks
+            .iter()
+            .filter(|t| {
+                let (s, c) = t.car.heading_rad.sin_cos();
+                let fp = Footprint {
+                    x_m: t.car.x_m + ahead * c,
+                    y_m: t.car.y_m + ahead * s,
+                    heading_rad: t.car.heading_rad,
+                    length_m: v.length_m,
+                    width_m: v.width_m,
+                };
+                off_road(&m.course.road, &fp)
+            })
+            .count() as u64
+    });
+    let speeds = ticks.iter().map(|t| t.car.speed_mps);
+    let summary = SummaryRecord {
+        completed,
+        ticks: ticks.len() as u64,
+        duration_s: SimTime::from_ticks(ticks.len() as u64).seconds(),
+        cones_hit: events()
+            .filter(|e| matches!(e, Event::ConeHit { .. }))
+            .count() as u32,
+        sets_entered: events()
+            .filter(|e| matches!(e, Event::SetEntered { .. }))
+            .count() as u32,
+        off_road_ticks,
+        speed_min_mps: if ticks.is_empty() {
+            0.0
+        } else {
+            speeds.clone().fold(f64::INFINITY, f64::min)
+        },
+        speed_max_mps: speeds.fold(0.0, f64::max),
+        peak_wheel_angle_rad: ticks
+            .iter()
+            .fold(0.0, |m, t| f64::max(m, t.wheel.angle_rad.abs())),
+        peak_lateral_accel_mps2: ticks
+            .iter()
+            .fold(0.0, |m, t| f64::max(m, t.car.lateral_accel_mps2.abs())),
+        metrics: BTreeMap::from([("repaired".to_owned(), 1.0)]),
+    };
+    with_metrics(summary, &trial_metrics(ticks, completed))
+}
