@@ -5,6 +5,7 @@
 // launches an automated run from its page. Screenshots go to out/e2e/.
 import { after, before, test } from 'node:test';
 import assert from 'node:assert/strict';
+import { randomUUID } from 'node:crypto';
 import { join } from 'node:path';
 import { fakeGamepadScript, outDir, poll, startBrowser, startServer } from './harness.mjs';
 
@@ -180,7 +181,9 @@ test('the finished session is on the dashboard and its review plots data', async
   assert.ok((await colouredPixels(page, '.plot.speed canvas', [240, 180, 41], 30)) > 50, 'speed drawn');
   assert.ok((await colouredPixels(page, '.plot.torque canvas', [255, 123, 114], 30)) > 30, 'torque drawn');
   assert.match(await page.textContent('table.metrics'), /cones hit/);
-  assert.match(await page.textContent('table.events'), /start/);
+  const eventsText = await page.textContent('table.events');
+  assert.match(eventsText, /start/, 'the start command is listed');
+  assert.match(eventsText, /finish/, 'the finish command is listed');
   await page.screenshot({ path: join(outDir, 'review.png'), fullPage: true });
 
   // Progress of the trainee across sessions.
@@ -190,10 +193,13 @@ test('the finished session is on the dashboard and its review plots data', async
   await page.screenshot({ path: join(outDir, 'progress.png') });
 
   // Errors are shown in words: an unknown session.
-  await page.goto(`${server.url}/#/sessions/no-such-session`);
+  const unknown = randomUUID();
+  await page.goto(`${server.url}/#/sessions/${unknown}`);
   const err = await page.waitForSelector('.error');
-  assert.match(await err.textContent(), /no-such-session/);
-  assert.deepEqual(errors.filter((e) => !/404/.test(e)), []);
+  assert.match(await err.textContent(), new RegExp(`Could not load session ${unknown}: \\w+`));
+  await page.goto(`${server.url}/#/sessions/not-an-id`);
+  await page.waitForFunction(() => /not-an-id/.test(document.querySelector('.error')?.textContent ?? ''));
+  assert.deepEqual(errors.filter((e) => !/status of (400|404)/.test(e)), []);
   await page.close();
 });
 
@@ -207,13 +213,22 @@ test('launch an automated run from the page and see its result', async () => {
   await page.click('form button[type=submit]');
   await page.waitForURL(/#\/runs\/[^/]+$/);
   await poll(async () => (await page.getAttribute('main', 'data-run-status')) === 'done', { timeoutMs: 120000, intervalMs: 500, what: 'the run to finish' });
+  // The page shows what the API reports, trial by trial.
+  const runId = decodeURIComponent(page.url().split('/').pop());
+  const run = await (await fetch(`${server.url}/api/runs/${runId}`)).json();
+  assert.equal(run.status, 'done');
+  assert.equal(run.trials.length, 2);
   const rows = await page.$$('table.trials tbody tr');
   assert.equal(rows.length, 2);
-  for (const r of rows) {
-    const cells = await r.$$eval('td', (tds) => tds.map((t) => t.textContent));
-    assert.equal(cells[1], 'yes', `trial completed: ${cells.join(' | ')}`);
-    assert.ok(await r.$('a[href^="#/sessions/"]'), 'trial links to its session');
+  for (const [i, r] of rows.entries()) {
+    const t = run.trials[i];
+    const cells = await r.$$eval('td', (tds) => tds.map((td) => td.textContent));
+    assert.equal(cells[1], t.completed ? 'yes' : 'no', `trial ${i} completed: ${cells.join(' | ')}`);
+    assert.equal(cells[2], String(t.cones_hit), `trial ${i} cones`);
+    assert.equal(cells[3], t.duration_s.toFixed(1), `trial ${i} duration`);
+    assert.equal(await r.$eval('a[href^="#/sessions/"]', (a) => a.getAttribute('href')), `#/sessions/${t.session_id}`);
   }
+  assert.match(await page.textContent('table.run-summary'), /success rate/);
   await page.screenshot({ path: join(outDir, 'runs.png'), fullPage: true });
   // The trial's session opens in the review.
   await page.click('table.trials tbody tr a[href^="#/sessions/"]');

@@ -30,8 +30,9 @@ before(async () => {
       headers: { Authorization: `Bearer ${TOKENS[who]}`, 'Content-Type': 'application/json' },
       body: JSON.stringify({ mode: 'trainee', course: 'slalom' }),
     });
-    assert.equal(r.status, 201, `create as ${who}: ${await r.text()}`);
-    ids[who] = (await r.json()).id;
+    const text = await r.text();
+    assert.equal(r.status, 201, `create as ${who}: ${text}`);
+    ids[who] = JSON.parse(text).id;
   }
 });
 

@@ -88,3 +88,15 @@ describe('path for an x-axis plot', () => {
     expect(forwardPath([0, 1, 1, 2, 1.5, 3], [0, 0.1, 0.1, 0.2, 9, 0.3])).toEqual([[0, 1, 2, 3], [0, 0.1, 0.2, 0.3]]);
   });
 });
+
+describe('events of a recording', () => {
+  it('gives tick events their time and keeps the ones between ticks in order', async () => {
+    const { timedEvents } = await import('../src/lib/trace');
+    const tick = (time_s: number, events: unknown[]) => ({ time_s, events }) as never;
+    const start = { kind: 'control', command: 'start' } as const;
+    const hit = { kind: 'cone_hit', cone: 3, set: 0, x_m: 1, y_m: 2 } as const;
+    const fin = { kind: 'control', command: 'finish' } as const;
+    const got = timedEvents([tick(0, []), tick(1.5, [hit])], [start, hit, fin]);
+    expect(got).toEqual([{ t_s: null, event: start }, { t_s: 1.5, event: hit }, { t_s: null, event: fin }]);
+  });
+});

@@ -22,9 +22,8 @@ export function sessionQuery(f: SessionFilter): string {
   return s ? `?${s}` : '';
 }
 
-export async function listSessions(f: SessionFilter = {}, signal?: AbortSignal): Promise<SessionInfo[]> {
-  const r = await api<SessionInfo[] | { sessions: SessionInfo[] }>(`/api/sessions${sessionQuery(f)}`, { signal });
-  return Array.isArray(r) ? r : r.sessions;
+export function listSessions(f: SessionFilter = {}, signal?: AbortSignal): Promise<SessionInfo[]> {
+  return api<SessionInfo[]>(`/api/sessions${sessionQuery(f)}`, { signal });
 }
 
 export function getSession(id: string): Promise<SessionInfo> {

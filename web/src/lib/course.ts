@@ -2,32 +2,12 @@
 //! order as the server's `Course::cones()` so that the `cone` index of a
 //! `cone_hit` event names the same cone here.
 
-export interface ConeSetDef {
-  name: string;
-  x_start_m: number;
-  x_end_m: number;
-  y_min_m: number;
-  y_max_m: number;
-  pass: 'left' | 'right' | string;
-  cone_spacing_m?: number;
-}
-export interface ConeRowDef {
-  x_start_m: number;
-  y_start_m: number;
-  x_end_m: number;
-  y_end_m: number;
-  count: number;
-}
-export interface CourseDef {
-  name: string;
-  description?: string;
-  road: { x_start_m: number; x_end_m: number; y_min_m: number; y_max_m: number };
-  start: { x_m: number; y_m: number; heading_rad?: number };
-  finish_x_m: number;
-  cone_radius_m?: number;
-  cone_sets: ConeSetDef[];
-  boundary_cones?: ConeRowDef[];
-}
+import type { ConeRow, ConeSet, Course } from '../api/types';
+
+/** Courses as the server's schema defines them (generated types). */
+export type CourseDef = Course;
+export type ConeSetDef = ConeSet;
+export type ConeRowDef = ConeRow;
 
 export interface Cone {
   x_m: number;

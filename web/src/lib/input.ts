@@ -4,16 +4,12 @@
 
 import { applyAxisCalibration, applyPedalCalibration, type AxisCalibration, type PedalCalibration, DEFAULT_STEER } from './calibration';
 import { clamp, radFromDeg } from './units';
+import type { ClientMsg } from '../api/types';
 
 export type SteerSource = 'keyboard' | 'pointer' | 'gamepad' | 'hands_off';
 
-export interface InputMessage {
-  type: 'input';
-  hand_angle_rad?: number | null;
-  steer_axis?: number;
-  throttle: number;
-  brake: number;
-}
+/** The driver's `input` frame (generated from the server's `ClientMsg`). */
+export type InputMessage = Extract<ClientMsg, { type: 'input' }>;
 
 /** Keyboard steering: hand angle rate while a key is held, and the self-centring rate. */
 export const KEY_STEER_RATE_RADPS = radFromDeg(240);

@@ -19,7 +19,8 @@ export interface TraceColumns {
 }
 
 export interface TimedEvent {
-  t_s: number;
+  /** Time of the tick the event belongs to; null for one recorded between ticks (a control command while paused, say). */
+  t_s: number | null;
   event: RunEvent;
 }
 
@@ -41,10 +42,26 @@ export function columns(ticks: readonly TickRecord[]): TraceColumns {
   return c;
 }
 
-export function timedEvents(ticks: readonly TickRecord[]): TimedEvent[] {
+/**
+ * Every event of a recording in order: those of the ticks with their tick's
+ * time, and those only in the event topic (recorded between ticks) without
+ * one. `all` is the event topic (a superset of the ticks' events, same order).
+ */
+export function timedEvents(ticks: readonly TickRecord[], all: readonly RunEvent[] = []): TimedEvent[] {
+  const inTicks: TimedEvent[] = [];
+  for (const t of ticks) for (const event of t.events) inTicks.push({ t_s: t.time_s, event });
+  if (all.length <= inTicks.length) return inTicks;
   const out: TimedEvent[] = [];
-  for (const t of ticks) for (const event of t.events) out.push({ t_s: t.time_s, event });
-  return out;
+  let j = 0;
+  for (const event of all) {
+    const next = inTicks[j];
+    if (next && JSON.stringify(next.event) === JSON.stringify(event)) {
+      out.push(next);
+      j++;
+    } else out.push({ t_s: null, event });
+  }
+  // Anything left (a tick event missing from the topic) still counts.
+  return out.concat(inTicks.slice(j));
 }
 
 /**

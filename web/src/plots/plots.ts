@@ -41,6 +41,7 @@ function eventMarkers(events: readonly TimedEvent[]): uPlot.Plugin {
         c.font = `${10 * devicePixelRatio}px system-ui, sans-serif`;
         for (const e of events) {
           if (e.event.kind === 'set_entered' && events.length > 40) continue;
+          if (e.t_s == null) continue;
           const x = u.valToPos(e.t_s, 'x', true);
           if (!Number.isFinite(x)) continue;
           c.strokeStyle = eventColor(e);

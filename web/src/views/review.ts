@@ -5,8 +5,7 @@
 import { api, errorText, withToken } from '../api/client';
 import { resolveCourse } from '../api/courses';
 import { getSession } from '../api/sessions';
-import type { SessionInfo, SummaryRecord, TickRecord } from '../api/types';
-import type { CourseDef } from '../lib/course';
+import type { SessionInfo, SummaryRecord, Trace } from '../api/types';
 import { h, errorBox, formatDateTime } from '../lib/dom';
 import { columns, eventLabel, timedEvents } from '../lib/trace';
 import { degFromRad, fmt, formatLapTime, kmhFromMps } from '../lib/units';
@@ -14,15 +13,8 @@ import { COLORS, pathChart, timeChart, type Chart } from '../plots/plots';
 import type { Cleanup } from '../router';
 import { rmsErrorDeg, scoreOf } from './drive/summary';
 
-export interface Trace {
-  meta?: { course?: CourseDef } | null;
-  ticks: TickRecord[];
-  summary?: SummaryRecord | null;
-}
-
-export async function loadTrace(id: string): Promise<Trace> {
-  const r = await api<Trace | TickRecord[]>(`/api/sessions/${encodeURIComponent(id)}/trace`);
-  return Array.isArray(r) ? { ticks: r } : r;
+export function loadTrace(id: string): Promise<Trace> {
+  return api<Trace>(`/api/sessions/${encodeURIComponent(id)}/trace`);
 }
 
 /** Metric rows: summary fields in display units, then the named metrics. */
@@ -58,7 +50,7 @@ export async function reviewPage(root: HTMLElement, params: Record<string, strin
   const course = trace.meta?.course ?? (await resolveCourse(info.course, info.settings));
   const summary = info.summary ?? trace.summary ?? null;
   const cols = columns(trace.ticks);
-  const events = timedEvents(trace.ticks);
+  const events = timedEvents(trace.ticks, trace.events);
   const hits = new Set<number>();
   for (const e of events) if (e.event.kind === 'cone_hit') hits.add(e.event.cone);
 
@@ -83,7 +75,7 @@ export async function reviewPage(root: HTMLElement, params: Record<string, strin
   const metrics = h('table', { class: 'metrics' }, h('tbody', null, ...(summary ? metricRows(summary) : [['summary', 'not available yet']] as Array<[string, string]>).map(([k, v]) => h('tr', null, h('th', null, k), h('td', { class: 'num' }, v)))));
   const eventsTable = h('table', { class: 'events' },
     h('thead', null, h('tr', null, h('th', { class: 'num' }, 'time, s'), h('th', null, 'event'))),
-    h('tbody', null, ...events.filter((e) => e.event.kind !== 'set_entered' || events.length < 60).map((e) => h('tr', null, h('td', { class: 'num' }, fmt(e.t_s, 2)), h('td', null, eventLabel(e.event))))),
+    h('tbody', null, ...events.filter((e) => e.event.kind !== 'set_entered' || events.length < 60).map((e) => h('tr', null, h('td', { class: 'num' }, e.t_s == null ? 'between ticks' : fmt(e.t_s, 2)), h('td', null, eventLabel(e.event))))),
   );
   root.append(
     pathEl,

@@ -5,7 +5,7 @@
 
 import { api, errorText } from '../api/client';
 import { listCourses } from '../api/courses';
-import type { RunInfo, TrialResult } from '../api/types';
+import type { CreateRunBody, RunInfo, RunStarted, TrialResult } from '../api/types';
 import { h, setChildren, errorBox } from '../lib/dom';
 import { fmt } from '../lib/units';
 import { go, type Cleanup } from '../router';
@@ -21,15 +21,26 @@ export interface RunChoices {
   speed: 'random' | 'constant';
   kmh: number;
   seed: number;
+  expert: string;
 }
 
-export function runBody(c: RunChoices): Record<string, unknown> {
-  const body: Record<string, unknown> = {
+/** Who gives θd: the shipped CNN or a synthetic expert. */
+export const EXPERTS: Array<[string, string]> = [
+  ['cnn', 'CNN (shipped model)'],
+  ['d1', 'synthetic expert d1'],
+  ['d2', 'synthetic expert d2'],
+  ['d3', 'synthetic expert d3'],
+  ['d4', 'synthetic expert d4'],
+];
+
+export function runBody(c: RunChoices): CreateRunBody {
+  const body: CreateRunBody = {
     course: c.course,
     trials: c.trials,
     mode: c.mode,
     speed: c.speed === 'random' ? { kind: 'random' } : { kind: 'constant', kmh: c.kmh },
     seed: c.seed,
+    expert: c.expert,
   };
   if (c.mode === 'trainee') {
     body.driver = c.driver;
@@ -52,10 +63,9 @@ export const TRIAL_COLUMNS: Array<[string, string, number]> = [
   ['mean_authority', 'authority', 2],
 ];
 
-/** A trial's metrics, whether flattened into it or nested under `metrics`. */
+/** A trial's metrics by name (the CLI's names). */
 export function trialMetrics(t: TrialResult): Record<string, unknown> {
-  const m = (t as { metrics?: unknown }).metrics;
-  return m && typeof m === 'object' ? { ...(m as Record<string, unknown>), ...t } : (t as Record<string, unknown>);
+  return t as unknown as Record<string, unknown>;
 }
 
 function cell(v: unknown, digits: number): string {
@@ -94,6 +104,7 @@ export async function runsPage(root: HTMLElement): Promise<Cleanup | void> {
   const speed = h('select', { name: 'speed' }, h('option', { value: 'random' }, 'random profiles 15–60 km/h'), h('option', { value: 'constant' }, 'constant'));
   const kmh = h('input', { type: 'number', name: 'kmh', min: 5, max: 80, value: 40 });
   const seed = h('input', { type: 'number', name: 'seed', min: 0, value: 1 });
+  const expert = h('select', { name: 'expert' }, ...EXPERTS.map(([v, label]) => h('option', { value: v }, label)));
   const traineeOnly = [h('label', null, 'Driver', driver), h('label', null, 'Guidance', guidance)];
   const kmhLabel = h('label', null, 'km/h', kmh);
   const sync = () => {
@@ -115,9 +126,9 @@ export async function runsPage(root: HTMLElement): Promise<Cleanup | void> {
           submit.disabled = true;
           msg.replaceChildren();
           try {
-            const r = await api<{ id: string }>('/api/runs', {
+            const r = await api<RunStarted>('/api/runs', {
               method: 'POST',
-              body: runBody({ course: course.value, trials: Number(trials.value), mode: mode.value as RunChoices['mode'], driver: driver.value, guidance: guidance.value as RunChoices['guidance'], speed: speed.value as RunChoices['speed'], kmh: Number(kmh.value), seed: Number(seed.value) }),
+              body: runBody({ course: course.value, trials: Number(trials.value), mode: mode.value as RunChoices['mode'], driver: driver.value, guidance: guidance.value as RunChoices['guidance'], speed: speed.value as RunChoices['speed'], kmh: Number(kmh.value), seed: Number(seed.value), expert: expert.value }),
             });
             go(`/runs/${r.id}`);
           } catch (err) {
@@ -127,7 +138,7 @@ export async function runsPage(root: HTMLElement): Promise<Cleanup | void> {
         },
       },
       h('label', null, 'Course', course), h('label', null, 'Trials', trials), h('label', null, 'Mode', mode), ...traineeOnly,
-      h('label', null, 'Speed', speed), kmhLabel, h('label', null, 'Seed', seed), submit,
+      h('label', null, 'Expert', expert), h('label', null, 'Speed', speed), kmhLabel, h('label', null, 'Seed', seed), submit,
     ),
     msg,
     h('h2', null, 'Runs'),
@@ -140,9 +151,8 @@ export async function runsPage(root: HTMLElement): Promise<Cleanup | void> {
   }
   const refresh = async () => {
     try {
-      const r = await api<RunInfo[] | { runs: RunInfo[] }>('/api/runs');
-      const runs = Array.isArray(r) ? r : r.runs;
-      setChildren(list, runs.map((run) => h('tr', null, h('td', null, h('code', null, run.id)), h('td', null, run.status), h('td', null, `${run.trials_done}${'trials' in run ? ` / ${requested(run)}` : ''}`), h('td', null, h('a', { href: `#/runs/${run.id}` }, 'open')))));
+      const runs = await api<RunInfo[]>('/api/runs');
+      setChildren(list, runs.map((run) => h('tr', null, h('td', null, h('code', null, run.id)), h('td', null, run.status), h('td', null, `${run.trials_done} / ${requested(run)}`), h('td', null, h('a', { href: `#/runs/${run.id}` }, 'open')))));
       if (runs.length === 0) list.append(h('tr', null, h('td', { colspan: 4, class: 'muted' }, 'No runs yet.')));
     } catch (e) {
       setChildren(list, h('tr', null, h('td', { colspan: 4 }, errorBox(`Could not list the runs: ${errorText(e)}`))));
@@ -154,8 +164,7 @@ export async function runsPage(root: HTMLElement): Promise<Cleanup | void> {
 }
 
 function requested(run: RunInfo): string {
-  const n = (run as { trials_requested?: unknown; request?: { trials?: unknown } }).trials_requested ?? (run as { request?: { trials?: unknown } }).request?.trials;
-  return typeof n === 'number' ? String(n) : '?';
+  return String(run.request.trials);
 }
 
 export async function runPage(root: HTMLElement, params: Record<string, string>): Promise<Cleanup | void> {

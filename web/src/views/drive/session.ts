@@ -5,7 +5,9 @@
 
 import { api, errorText, wsUrl } from '../../api/client';
 import { resolveCourse } from '../../api/courses';
-import type { Event as RunEvent, ServerMsg, SessionInfo, SummaryRecord, TickRecord } from '../../api/types';
+import type { ClientMsg, Event as RunEvent, ServerMsg, SessionInfo, SummaryRecord, TickRecord } from '../../api/types';
+
+type ControlCommand = Extract<ClientMsg, { type: 'control' }>['command'];
 import { ReconnectingSocket, connLabel, type ConnState } from '../../api/ws';
 import type { CourseDef } from '../../lib/course';
 import { h, errorBox } from '../../lib/dom';
@@ -69,7 +71,7 @@ export async function sessionView(root: HTMLElement, id: string): Promise<Cleanu
   const wheelCanvas = h('canvas', { class: 'wheel-canvas', 'aria-label': 'steering wheel' });
   const hud = new Hud(info.mode);
   const conn = h('span', { class: 'conn connecting', 'data-conn': 'connecting' }, 'connecting…');
-  const btn = (label: string, cls: string, command: string) =>
+  const btn = (label: string, cls: string, command: ControlCommand) =>
     h('button', { type: 'button', class: cls, 'data-command': command, onclick: () => control(command) }, label);
   const startBtn = btn('Start', 'primary', 'start');
   const pauseBtn = btn('Pause', '', 'pause');
@@ -199,8 +201,9 @@ export async function sessionView(root: HTMLElement, id: string): Promise<Cleanu
     },
   });
 
-  function control(command: string): void {
-    if (!sock.send({ type: 'control', command })) say('Not connected to the server: the command was not sent.');
+  function control(command: ControlCommand): void {
+    const msg: ClientMsg = { type: 'control', command };
+    if (!sock.send(msg)) say('Not connected to the server: the command was not sent.');
     if (command === 'reset') {
       scene.reset();
       interp.clear();

@@ -3,11 +3,12 @@
 
 import { api, errorText } from '../../api/client';
 import { listCourses } from '../../api/courses';
-import type { CreateSessionResponse } from '../../api/types';
+import type { CreateSessionBody, CreateSessionResponse } from '../../api/types';
 import { currentUser, isInstructor } from '../../app';
 import { h, errorBox } from '../../lib/dom';
 import { go } from '../../router';
 import { gamepadPanel } from './calibrate';
+import { EXPERTS } from '../runs';
 
 export interface SessionChoices {
   trainee: string;
@@ -16,19 +17,20 @@ export interface SessionChoices {
   speed: 'pedals' | 'constant' | 'random';
   kmh: number;
   seed: number;
+  expert: string;
 }
 
 /** The `POST /api/sessions` body for the form's choices. */
-export function createBody(c: SessionChoices): Record<string, unknown> {
-  const guidance =
+export function createBody(c: SessionChoices): CreateSessionBody {
+  const guidance: CreateSessionBody['guidance'] =
     c.guidance === 'half' ? { mode: 'fixed', authority: 0.5 } : c.guidance === 'fixed' ? { mode: 'fixed', authority: 1 } : { mode: c.guidance };
-  const speed =
+  const speed: CreateSessionBody['speed'] =
     c.speed === 'pedals'
       ? { kind: 'pedals', initial_speed_mps: 0 }
       : c.speed === 'constant'
         ? { kind: 'constant', kmh: c.kmh }
         : { kind: 'random', seed: c.seed };
-  return { mode: 'trainee', trainee: c.trainee, course: c.course, guidance, speed, seed: c.seed };
+  return { mode: 'trainee', trainee: c.trainee, course: c.course, guidance, speed, seed: c.seed, expert: c.expert };
 }
 
 export async function setupView(root: HTMLElement): Promise<() => void> {
@@ -49,6 +51,7 @@ export async function setupView(root: HTMLElement): Promise<() => void> {
   );
   const kmh = h('input', { name: 'kmh', type: 'number', min: 5, max: 80, step: 5, value: 40 });
   const seed = h('input', { name: 'seed', type: 'number', min: 0, step: 1, value: 1 });
+  const expert = h('select', { name: 'expert' }, ...EXPERTS.map(([v, label]) => h('option', { value: v }, label)));
   const kmhLabel = h('label', null, 'Cruise speed, km/h', kmh);
   const syncSpeed = () => (kmhLabel.hidden = speed.value !== 'constant');
   speed.addEventListener('change', syncSpeed);
@@ -69,6 +72,7 @@ export async function setupView(root: HTMLElement): Promise<() => void> {
             speed: speed.value as SessionChoices['speed'],
             kmh: Number(kmh.value),
             seed: Number(seed.value),
+            expert: expert.value,
           });
           const created = await api<CreateSessionResponse>('/api/sessions', { method: 'POST', body });
           go(`/drive/${created.id}`);
@@ -86,6 +90,7 @@ export async function setupView(root: HTMLElement): Promise<() => void> {
       h('label', null, 'Guidance', guidance),
       h('label', null, 'Speed', speed),
       kmhLabel,
+      h('label', null, 'Expert', expert),
       h('label', null, 'Seed', seed),
     ),
     h('p', null, submit),
