@@ -80,6 +80,8 @@ test('drive a session with a gamepad, watch it live, finish it', async () => {
   await page.fill('input[name=trainee]', 'e2e-ana');
   await page.selectOption('select[name=guidance]', 'fixed');
   await page.selectOption('select[name=speed]', 'pedals');
+  // A synthetic expert gives θd: the shipped CNN is unstable in closed loop (models/README.md).
+  await page.selectOption('select[name=expert]', 'd1');
   await page.click('form button[type=submit]');
   await page.waitForURL(/#\/drive\/[^/]+$/);
   sessionId = decodeURIComponent(page.url().split('/').pop());
@@ -127,8 +129,34 @@ test('drive a session with a gamepad, watch it live, finish it', async () => {
   // Scene and wheel are drawn (not blank): the blue car and the amber top mark.
   assert.ok((await colouredPixels(page, 'canvas.scene', [31, 111, 235], 20)) > 200, 'car drawn');
   assert.ok((await colouredPixels(page, '.wheel-canvas', [240, 180, 41], 20)) > 50, 'wheel drawn');
-  await page.screenshot({ path: join(outDir, 'drive.png') });
   await viewer.screenshot({ path: join(outDir, 'live.png') });
+
+  // Now let go of the wheel (H) and keep the throttle: the guidance torque
+  // alone steers the car towards the expert's angle, the paper's autopilot
+  // setting; the view follows it into the first cone set.
+  // (Centre the stick first: moving it puts the hands back on the wheel.)
+  await setPad(page, { axes: [0] });
+  await page.waitForTimeout(200);
+  await page.keyboard.press('KeyH');
+  await poll(async () => (await page.textContent('[data-k=source]')).trim() === 'hands off', { what: 'hands off' });
+  await poll(async () => (await page.textContent('[data-k=hand]')) === 'off', { what: 'the server to see the hands off' });
+  const readout = () => page.evaluate(() => ({
+    speed: Number(document.querySelector('[data-k=speed]')?.textContent),
+    x: Number(document.querySelector('canvas.scene')?.getAttribute('data-car-x')),
+  }));
+  let shot = false;
+  const t0 = Date.now();
+  for (;;) {
+    const r = await readout();
+    await setPad(page, { buttons: { 7: r.speed < 35 ? 0.6 : 0.1 } });
+    if (!shot && r.x >= 68) {
+      await page.screenshot({ path: join(outDir, 'drive.png') });
+      shot = true;
+    }
+    if (r.x >= 110 || Date.now() - t0 > 40000) break;
+    await page.waitForTimeout(100);
+  }
+  assert.ok(shot, 'the car reached the first cone set');
 
   // Finish: the summary with a score and a link to the review.
   await setPad(page, { buttons: { 7: 0 } });

@@ -11,13 +11,26 @@ import { columns, eventLabel, timedEvents } from '../lib/trace';
 import { degFromRad, fmt, formatLapTime, kmhFromMps } from '../lib/units';
 import { COLORS, pathChart, timeChart, type Chart } from '../plots/plots';
 import type { Cleanup } from '../router';
-import { rmsErrorDeg, scoreOf } from './drive/summary';
+import { scoreOf } from './drive/summary';
 
 export function loadTrace(id: string): Promise<Trace> {
   return api<Trace>(`/api/sessions/${encodeURIComponent(id)}/trace`);
 }
 
-/** Metric rows: summary fields in display units, then the named metrics. */
+/** Labels with units of the named metrics (`SummaryRecord.metrics`); others show their key. */
+const METRIC_LABELS: Record<string, string> = {
+  rms_error_vs_expert_deg: 'RMS error vs expert, °',
+  mean_authority: 'mean guidance authority',
+  rms_steering_rate_degps: 'RMS steering rate, °/s',
+  reversal_rate_per_min: 'steering reversals per minute',
+  peak_lateral_jerk_mps3: 'peak lateral jerk, m/s³',
+  torque_limit_hits: 'torque-limit hits',
+  expert_failures: 'expert failures',
+};
+/** Named metrics that repeat a summary field (shown once, from the field). */
+const METRIC_DUPLICATES = new Set(['cones_hit', 'sets_entered', 'duration_s', 'speed_min_kmh', 'speed_max_kmh', 'peak_wheel_angle_deg', 'peak_lateral_accel_mps2', 'completed', 'off_road_ticks']);
+
+/** Metric rows: summary fields in display units, then the other named metrics. */
 export function metricRows(s: SummaryRecord): Array<[string, string]> {
   const rows: Array<[string, string]> = [
     ['score', String(scoreOf(s))],
@@ -30,7 +43,10 @@ export function metricRows(s: SummaryRecord): Array<[string, string]> {
     ['peak wheel angle, °', fmt(degFromRad(s.peak_wheel_angle_rad), 1)],
     ['peak lateral acceleration, m/s²', fmt(s.peak_lateral_accel_mps2, 2)],
   ];
-  for (const [k, v] of Object.entries(s.metrics)) rows.push([k.replace(/_/g, ' '), fmt(v, 3)]);
+  for (const [k, v] of Object.entries(s.metrics)) {
+    if (METRIC_DUPLICATES.has(k)) continue;
+    rows.push([METRIC_LABELS[k] ?? k.replace(/_/g, ' '), Number.isInteger(v) ? String(v) : fmt(v, 2)]);
+  }
   return rows;
 }
 
@@ -79,8 +95,10 @@ export async function reviewPage(root: HTMLElement, params: Record<string, strin
   );
   root.append(
     pathEl,
-    h('div', { class: 'grid2', style: 'margin-top:1rem' }, steerEl, speedEl, torqueEl,
-      h('div', { class: 'plot' }, h('h3', null, 'Metrics'), metrics, h('h3', { style: 'margin-top:1rem' }, `Events (${events.length})`), eventsTable),
+    h('div', { class: 'grid3', style: 'margin-top:1rem' }, steerEl, speedEl, torqueEl),
+    h('div', { class: 'grid2', style: 'margin-top:1rem' },
+      h('div', { class: 'card' }, h('h3', null, 'Metrics'), metrics),
+      h('div', { class: 'card' }, h('h3', null, `Events (${events.length})`), eventsTable),
     ),
   );
 
@@ -101,6 +119,5 @@ export async function reviewPage(root: HTMLElement, params: Record<string, strin
   ], events, 'N·m', 'authority'));
   root.dataset.plots = String(charts.length);
   if (summary) root.dataset.score = String(scoreOf(summary));
-  void rmsErrorDeg;
   return () => charts.forEach((c) => c.dispose());
 }

@@ -107,7 +107,7 @@ export async function sessionView(root: HTMLElement, id: string): Promise<Cleanu
             h('i', { style: 'background:#f0b429' }), 'wheel ',
             h('i', { style: 'background:#58a6ff' }), 'your hand ',
             h('i', { style: 'background:#2ecc71' }), 'expert ',
-            h('i', { style: 'background:#ff7b72' }), 'guidance pull'),
+            h('i', { style: 'background:#ff7b72' }), 'pull'),
           h('dl', { class: 'readouts' },
             h('dt', null, 'wheel angle, °'), read.wheel,
             h('dt', null, 'hand angle, °'), read.hand,
