@@ -238,6 +238,7 @@ test('launch an automated run from the page and see its result', async () => {
   await page.waitForSelector('select[name=course] option[value=slalom]', { state: 'attached' });
   await page.fill('input[name=trials]', '2');
   await page.selectOption('select[name=mode]', 'autopilot');
+  await page.selectOption('select[name=expert]', 'd1');
   await page.click('form button[type=submit]');
   await page.waitForURL(/#\/runs\/[^/]+$/);
   await poll(async () => (await page.getAttribute('main', 'data-run-status')) === 'done', { timeoutMs: 120000, intervalMs: 500, what: 'the run to finish' });
@@ -256,7 +257,7 @@ test('launch an automated run from the page and see its result', async () => {
     assert.equal(cells[3], t.duration_s.toFixed(1), `trial ${i} duration`);
     assert.equal(await r.$eval('a[href^="#/sessions/"]', (a) => a.getAttribute('href')), `#/sessions/${t.session_id}`);
   }
-  assert.match(await page.textContent('table.run-summary'), /success rate/);
+  assert.match(await page.textContent('table.run-summary'), new RegExp(`success rate.*${(run.summary.success_rate * 100).toFixed(1)} %`));
   await page.screenshot({ path: join(outDir, 'runs.png'), fullPage: true });
   // The trial's session opens in the review.
   await page.click('table.trials tbody tr a[href^="#/sessions/"]');

@@ -13,7 +13,7 @@ import { degFromRad, fmt } from '../lib/units';
 import { SceneRenderer } from '../render/scene';
 import { WheelRenderer } from '../render/wheel';
 import type { Cleanup } from '../router';
-import { Hud } from './drive/hud';
+import { Hud, WheelReadouts, wheelLegend } from './drive/hud';
 import { poseOf, torqueMaxOf } from './drive/session';
 import { eventLabel } from '../lib/trace';
 
@@ -33,6 +33,8 @@ export async function livePage(root: HTMLElement, params: Record<string, string>
   const hud = new Hud(info.mode);
   const conn = h('span', { class: 'conn connecting' }, 'connecting…');
   const log = h('ol', { class: 'events muted', reversed: true });
+  const noEvents = h('p', { class: 'muted' }, 'none yet');
+  const read = new WheelReadouts(false);
   const status = h('span', { class: 'badge live' }, info.state);
   const msgs = h('div');
   root.append(
@@ -40,7 +42,7 @@ export async function livePage(root: HTMLElement, params: Record<string, string>
     msgs,
     h('div', { class: 'drive' },
       h('div', { class: 'scene-wrap' }, sceneCanvas, hud.el, hud.banner),
-      h('div', { class: 'side' }, h('div', { class: 'card' }, wheelCanvas), h('div', { class: 'card' }, h('strong', null, 'Events'), log)),
+      h('div', { class: 'side' }, h('div', { class: 'card' }, wheelCanvas, wheelLegend(), read.el), h('div', { class: 'card' }, h('strong', null, 'Events'), noEvents, log)),
     ),
   );
   hud.setBanner(null);
@@ -62,6 +64,7 @@ export async function livePage(root: HTMLElement, params: Record<string, string>
         for (const e of m.tick.events) {
           if (e.kind === 'cone_hit') scene.markHit(e.cone);
           log.prepend(h('li', null, `${fmt(m.tick.time_s, 1)} s: ${eventLabel(e)}`));
+          noEvents.hidden = true;
         }
         hud.update({ speed_mps: m.tick.car.speed_mps, lap_time_s: m.lap_time_s, cones_hit: m.cones_hit, authority: m.tick.authority });
         status.textContent = m.session_state;
@@ -82,7 +85,9 @@ export async function livePage(root: HTMLElement, params: Record<string, string>
     raf = requestAnimationFrame(frame);
     const p = interp.sample(performance.now());
     scene.draw(p, latest?.car.road_wheel_angle_rad ?? 0);
-    wheel.draw({ wheel_angle_rad: p?.wheel_angle_rad ?? 0, hand_angle_rad: p?.hand_angle_rad ?? null, expert_angle_rad: p?.expert_angle_rad ?? null, guidance_torque_nm: p?.guidance_torque_nm ?? 0, torque_max_nm: torqueMax });
+    const v = { wheel_angle_rad: p?.wheel_angle_rad ?? 0, hand_angle_rad: p?.hand_angle_rad ?? null, expert_angle_rad: p?.expert_angle_rad ?? null, guidance_torque_nm: p?.guidance_torque_nm ?? 0, torque_max_nm: torqueMax };
+    wheel.draw(v);
+    read.update(v);
     wheelCanvas.dataset.wheelDeg = degFromRad(p?.wheel_angle_rad ?? 0).toFixed(1);
   };
   raf = requestAnimationFrame(frame);

@@ -5,7 +5,7 @@
 
 import { api, errorText } from '../api/client';
 import { listCourses } from '../api/courses';
-import type { CreateRunBody, RunInfo, RunStarted, TrialResult } from '../api/types';
+import type { BatchSummary, CreateRunBody, RunInfo, RunStarted, TrialResult } from '../api/types';
 import { h, setChildren, errorBox } from '../lib/dom';
 import { fmt } from '../lib/units';
 import { go, type Cleanup } from '../router';
@@ -87,11 +87,26 @@ function trialTable(trials: readonly TrialResult[]): HTMLTableElement {
   );
 }
 
-function summaryTable(summary: unknown): HTMLElement | null {
-  if (!summary || typeof summary !== 'object') return null;
-  const rows = Object.entries(summary as Record<string, unknown>).filter(([, v]) => typeof v === 'number' || typeof v === 'boolean' || typeof v === 'string');
-  if (rows.length === 0) return null;
-  return h('table', { class: 'run-summary' }, h('tbody', null, ...rows.map(([k, v]) => h('tr', null, h('th', null, k.replace(/_/g, ' ')), h('td', { class: 'num' }, cell(v, 2))))));
+/** Labels with units of a run's aggregate metrics (`BatchSummary`). */
+const SUMMARY_LABELS: Record<string, string> = {
+  success_rate: 'success rate (completed, cone-free)',
+  completed: 'trials completed',
+  cone_free: 'trials cone-free',
+  total_cones_hit: 'cones hit, all trials',
+  mean_peak_wheel_angle_deg: 'mean peak wheel angle, °',
+  mean_rms_steering_rate_degps: 'mean RMS steering rate, °/s',
+  mean_reversal_rate_per_min: 'mean steering reversals per minute',
+  mean_peak_lateral_accel_mps2: 'mean peak lateral acceleration, m/s²',
+  mean_rms_error_vs_expert_deg: 'mean RMS error vs expert, °',
+};
+
+function summaryTable(summary: BatchSummary | null | undefined): HTMLElement | null {
+  if (!summary) return null;
+  const rows = Object.entries(summary).filter(([, v]) => typeof v === 'number');
+  return h('table', { class: 'run-summary' }, h('tbody', null, ...rows.map(([k, v]) => {
+    const text = k === 'success_rate' ? `${fmt(v * 100, 1)} %` : Number.isInteger(v) ? String(v) : fmt(v, 2);
+    return h('tr', null, h('th', null, SUMMARY_LABELS[k] ?? k.replace(/_/g, ' ')), h('td', { class: 'num' }, text));
+  })));
 }
 
 export async function runsPage(root: HTMLElement): Promise<Cleanup | void> {

@@ -2,7 +2,7 @@
 //! and the session state banner.
 
 import { h } from '../../lib/dom';
-import { fmt, formatLapTime, kmhFromMps } from '../../lib/units';
+import { degFromRad, fmt, formatLapTime, kmhFromMps } from '../../lib/units';
 
 export class Hud {
   readonly el: HTMLElement;
@@ -43,4 +43,41 @@ export class Hud {
     this.bannerText.textContent = text ?? '';
     this.bannerSub.textContent = sub;
   }
+}
+
+/** The numbers beside the wheel widget (a wheel drawing cannot show whole turns). */
+export class WheelReadouts {
+  readonly el: HTMLElement;
+  private readonly wheel = h('dd', { 'data-k': 'wheel' }, '0');
+  private readonly hand = h('dd', { 'data-k': 'hand' }, '–');
+  private readonly expert = h('dd', { 'data-k': 'expert' }, '–');
+  private readonly torque = h('dd', { 'data-k': 'torque' }, '0');
+  readonly throttle = h('dd', { 'data-k': 'throttle' }, '0');
+  readonly brake = h('dd', { 'data-k': 'brake' }, '0');
+
+  constructor(pedals: boolean) {
+    this.el = h('dl', { class: 'readouts' },
+      h('dt', null, 'wheel angle, °'), this.wheel,
+      h('dt', null, 'hand angle, °'), this.hand,
+      h('dt', null, 'expert angle, °'), this.expert,
+      h('dt', null, 'guidance torque, N·m'), this.torque,
+      pedals ? [h('dt', null, 'throttle'), this.throttle, h('dt', null, 'brake'), this.brake] : null,
+    );
+  }
+
+  update(v: { wheel_angle_rad: number; hand_angle_rad: number | null; expert_angle_rad: number | null; guidance_torque_nm: number }): void {
+    this.wheel.textContent = fmt(degFromRad(v.wheel_angle_rad), 1);
+    this.hand.textContent = v.hand_angle_rad == null ? 'off' : fmt(degFromRad(v.hand_angle_rad), 1);
+    this.expert.textContent = v.expert_angle_rad == null ? '–' : fmt(degFromRad(v.expert_angle_rad), 1);
+    this.torque.textContent = fmt(v.guidance_torque_nm, 2);
+  }
+}
+
+/** The wheel widget's colour legend. */
+export function wheelLegend(): HTMLElement {
+  return h('p', { class: 'legend muted' },
+    h('i', { style: 'background:#f0b429' }), 'wheel ',
+    h('i', { style: 'background:#58a6ff' }), 'hand ',
+    h('i', { style: 'background:#2ecc71' }), 'expert ',
+    h('i', { style: 'background:#ff7b72' }), 'pull');
 }

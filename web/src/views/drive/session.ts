@@ -19,7 +19,7 @@ import { SceneRenderer } from '../../render/scene';
 import { WheelRenderer } from '../../render/wheel';
 import type { Cleanup } from '../../router';
 import { gamepadPanel, connectedPads, setupFor } from './calibrate';
-import { Hud } from './hud';
+import { Hud, WheelReadouts, wheelLegend } from './hud';
 import { summaryDialog } from './summary';
 
 /** Input is sent every control tick. */
@@ -80,14 +80,8 @@ export async function sessionView(root: HTMLElement, id: string): Promise<Cleanu
   const handsOff = h('input', { type: 'checkbox', name: 'hands_off' });
   const source = h('span', { class: 'badge', 'data-k': 'source' }, 'keyboard');
   const messages = h('div', { class: 'toast' });
-  const read = {
-    wheel: h('dd', { 'data-k': 'wheel' }, '0'),
-    hand: h('dd', { 'data-k': 'hand' }, '–'),
-    expert: h('dd', { 'data-k': 'expert' }, '–'),
-    torque: h('dd', { 'data-k': 'torque' }, '0'),
-    throttle: h('dd', { 'data-k': 'throttle' }, '0'),
-    brake: h('dd', { 'data-k': 'brake' }, '0'),
-  };
+  const read = new WheelReadouts(true);
+
   const pad = gamepadPanel((p, s) => controls.useGamepad(p.index, s));
 
   root.append(
@@ -103,19 +97,8 @@ export async function sessionView(root: HTMLElement, id: string): Promise<Cleanu
       h('div', { class: 'scene-wrap' }, sceneCanvas, hud.el, hud.banner),
       h('div', { class: 'side' },
         h('div', { class: 'card' }, wheelCanvas,
-          h('p', { class: 'legend muted' },
-            h('i', { style: 'background:#f0b429' }), 'wheel ',
-            h('i', { style: 'background:#58a6ff' }), 'your hand ',
-            h('i', { style: 'background:#2ecc71' }), 'expert ',
-            h('i', { style: 'background:#ff7b72' }), 'pull'),
-          h('dl', { class: 'readouts' },
-            h('dt', null, 'wheel angle, °'), read.wheel,
-            h('dt', null, 'hand angle, °'), read.hand,
-            h('dt', null, 'expert angle, °'), read.expert,
-            h('dt', null, 'guidance torque, N·m'), read.torque,
-            h('dt', null, 'throttle'), read.throttle,
-            h('dt', null, 'brake'), read.brake,
-          ),
+          wheelLegend(),
+          read.el,
         ),
         pad.el,
       ),
@@ -312,10 +295,7 @@ export async function sessionView(root: HTMLElement, id: string): Promise<Cleanu
       sceneCanvas.dataset.carX = pose.x_m.toFixed(2);
       sceneCanvas.dataset.carY = pose.y_m.toFixed(2);
     }
-    read.wheel.textContent = fmt(degFromRad(v.wheel_angle_rad), 1);
-    read.hand.textContent = hand == null ? 'off' : fmt(degFromRad(hand), 1);
-    read.expert.textContent = v.expert_angle_rad == null ? '–' : fmt(degFromRad(v.expert_angle_rad), 1);
-    read.torque.textContent = fmt(v.guidance_torque_nm, 2);
+    read.update({ ...v, hand_angle_rad: hand });
   };
   raf = requestAnimationFrame(frame);
 
