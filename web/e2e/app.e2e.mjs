@@ -259,6 +259,15 @@ test('launch an automated run from the page and see its result', async () => {
   }
   assert.match(await page.textContent('table.run-summary'), new RegExp(`success rate.*${(run.summary.success_rate * 100).toFixed(1)} %`));
   await page.screenshot({ path: join(outDir, 'runs.png'), fullPage: true });
+
+  // The trials count in their trainee's progress, one point per session.
+  const trial = await (await fetch(`${server.url}/api/sessions/${run.trials[0].session_id}`)).json();
+  await page.goto(`${server.url}/#/progress/${encodeURIComponent(trial.trainee)}`);
+  await page.waitForSelector('.plot.progress canvas');
+  assert.ok(Number(await page.getAttribute('.plot.progress', 'data-points')) >= 2);
+  assert.ok((await page.$$('table.progress-table tbody tr')).length >= 2);
+  await page.screenshot({ path: join(outDir, 'progress-runs.png') });
+  await page.goBack();
   // The trial's session opens in the review.
   await page.click('table.trials tbody tr a[href^="#/sessions/"]');
   await poll(async () => (await page.getAttribute('main', 'data-plots')) === '4', { what: 'trial review charts' });

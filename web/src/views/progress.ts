@@ -64,8 +64,8 @@ export async function progressPage(root: HTMLElement, params: Record<string, str
     {
       width: width(),
       height: 280,
-      scales: { x: { time: false }, y: { range: (_u, _min, max) => [0, Math.max(5, max * 1.1)] }, a: { range: [0, 1.05] } },
-      axes: [{ ...axis, label: 'session' }, { ...axis, label: 'cones hit · RMS error, °' }, { ...axis, label: 'authority', scale: 'a', side: 1, grid: { show: false } }],
+      scales: { x: { time: false, range: [0.5, pts.length + 0.5] }, y: { range: (_u, _min, max) => [0, Math.max(5, max * 1.1)] }, a: { range: [0, 1.05] } },
+      axes: [{ ...axis, label: 'session', incrs: [1, 2, 5, 10, 20, 50, 100] }, { ...axis, label: 'cones hit · RMS error, °' }, { ...axis, label: 'authority', scale: 'a', side: 1, grid: { show: false } }],
       series: [
         { label: 'session' },
         { label: 'cones hit', stroke: '#f85149', width: 2, points: { show: true } },
@@ -76,6 +76,7 @@ export async function progressPage(root: HTMLElement, params: Record<string, str
     [pts.map((p) => p.n), pts.map((p) => p.cones_hit), pts.map((p) => p.rms_error_deg), pts.map((p) => p.mean_authority)],
     plotEl,
   );
+  plotEl.dataset.points = String(pts.length);
   const ro = new ResizeObserver(() => plot.setSize({ width: width(), height: 280 }));
   ro.observe(plotEl);
   root.append(

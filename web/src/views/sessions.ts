@@ -33,6 +33,7 @@ export function sessionRow(s: SessionInfo, onDelete: (s: SessionInfo) => void): 
     h('td', { class: 'num' }, sum ? fmt(rmsErrorDeg(sum), 1) : '–'),
     h('td', { class: 'num' }, sum ? String(scoreOf(sum)) : '–'),
     h('td', null,
+      s.live && s.owner === currentUser()?.name ? [h('a', { href: `#/drive/${s.id}`, class: 'drive' }, 'drive'), ' '] : null,
       s.live
         ? h('a', { href: `#/live/${s.id}`, class: 'watch' }, 'watch live')
         : h('a', { href: `#/sessions/${s.id}`, class: 'review' }, 'review'),
