@@ -44,13 +44,16 @@ async function waitHealthy(url, proc, timeoutMs = 30000) {
   throw new Error(`the server did not answer ${url}/healthz within ${timeoutMs} ms`);
 }
 
-/** Starts the server; returns { url, stop, logs }. */
-export async function startServer(extraArgs = []) {
+/**
+ * Starts the server; returns { url, port, dataDir, stop, logs }. `opts.port`
+ * and `opts.dataDir` restart a server where an earlier one ran; `stop({ keepData: true })` keeps the data dir.
+ */
+export async function startServer(extraArgs = [], opts = {}) {
   const bin = process.env.DRIVECOACH_BIN ?? join(repoDir, 'target/release/drivecoach');
   if (!existsSync(bin)) throw new Error(`no server binary at ${bin}: run \`cargo build --release\``);
   if (!existsSync(join(webDir, 'dist/index.html'))) throw new Error('web/dist is missing: run `npm run build` first');
-  const dataDir = mkdtempSync(join(tmpdir(), 'drivecoach-e2e-'));
-  const port = await freePort();
+  const dataDir = opts.dataDir ?? mkdtempSync(join(tmpdir(), 'drivecoach-e2e-'));
+  const port = opts.port ?? (await freePort());
   const url = `http://127.0.0.1:${port}`;
   const logs = [];
   const proc = spawn(bin, ['serve', '--addr', `127.0.0.1:${port}`, '--data-dir', dataDir, '--web-dir', join(webDir, 'dist'), ...extraArgs], {
@@ -63,17 +66,20 @@ export async function startServer(extraArgs = []) {
   await waitHealthy(url, proc);
   return {
     url,
+    port,
     dataDir,
     logs,
-    async stop() {
+    /** SIGTERM (graceful) or, with `crash: true`, SIGKILL. */
+    async stop({ keepData = false, crash = false } = {}) {
       if (proc.exitCode == null) {
-        proc.kill('SIGTERM');
+        proc.kill(crash ? 'SIGKILL' : 'SIGTERM');
         await new Promise((r) => {
           const t = setTimeout(() => { proc.kill('SIGKILL'); r(); }, 10000);
           proc.once('exit', () => { clearTimeout(t); r(); });
+          if (proc.exitCode != null) { clearTimeout(t); r(); }
         });
       }
-      rmSync(dataDir, { recursive: true, force: true });
+      if (!keepData) rmSync(dataDir, { recursive: true, force: true });
     },
   };
 }

@@ -21,8 +21,13 @@ export interface SocketOptions {
   max_ms?: number;
 }
 
-/** Close codes after which reconnecting cannot help. */
-const FINAL_CLOSE_CODES = new Set([1000, 1008, 4000, 4001, 4003, 4004, 4404, 4409, 4410]);
+/**
+ * Close codes after which reconnecting cannot help (policy, auth). A normal
+ * close (1000) is retried too: the server also closes normally when it shuts
+ * down, and the page learns from the REST API whether the session still
+ * exists (see `sessionGone`).
+ */
+const FINAL_CLOSE_CODES = new Set([1003, 1008, 4000, 4001, 4003, 4004, 4404, 4409, 4410]);
 
 export class ReconnectingSocket {
   private ws: WebSocket | null = null;

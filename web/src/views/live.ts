@@ -4,7 +4,7 @@
 
 import { errorText, wsUrl } from '../api/client';
 import { resolveCourse } from '../api/courses';
-import { getSession } from '../api/sessions';
+import { getSession, sessionGone } from '../api/sessions';
 import type { ServerMsg, TickRecord } from '../api/types';
 import { ReconnectingSocket, connLabel } from '../api/ws';
 import { h, errorBox } from '../lib/dom';
@@ -50,10 +50,21 @@ export async function livePage(root: HTMLElement, params: Record<string, string>
   const wheel = new WheelRenderer(wheelCanvas);
   const interp = new FrameInterpolator(0.066);
   let latest: TickRecord | null = null;
+  let over = false;
   const sock = new ReconnectingSocket(() => wsUrl(`/api/sessions/${encodeURIComponent(id)}/ws?role=viewer`), {
     onState: (s) => {
       conn.className = `conn ${s.kind}`;
       conn.textContent = connLabel(s);
+      if (s.kind === 'waiting' && (s.attempt === 1 || s.attempt % 3 === 0) && !over) {
+        void sessionGone(id).then((g) => {
+          if (!g?.gone || over) return;
+          over = true;
+          sock.close(g.why);
+          status.className = 'badge';
+          status.textContent = g.state ?? 'over';
+          hud.setBanner('Session over', g.why);
+        });
+      }
     },
     onMessage: (raw) => {
       const m = raw as ServerMsg;
@@ -74,6 +85,7 @@ export async function livePage(root: HTMLElement, params: Record<string, string>
         status.className = 'badge';
         status.textContent = 'finished';
         hud.setBanner('Finished', 'the review is ready');
+        over = true;
         sock.close('session finished');
       } else if (m.type === 'error') {
         msgs.replaceChildren(errorBox(`Server: ${m.message} (${m.code})`));

@@ -4,6 +4,7 @@
 //! and the end-of-run summary.
 
 import { api, errorText, wsUrl } from '../../api/client';
+import { sessionGone } from '../../api/sessions';
 import { resolveCourse } from '../../api/courses';
 import type { ClientMsg, Event as RunEvent, ServerMsg, SessionInfo, SummaryRecord, TickRecord } from '../../api/types';
 
@@ -155,6 +156,9 @@ export async function sessionView(root: HTMLElement, id: string): Promise<Cleanu
       conn.className = `conn ${s.kind}`;
       conn.dataset.conn = s.kind;
       conn.textContent = ended && s.kind === 'closed' ? 'session over' : connLabel(s);
+      // After a few failed reconnects, ask whether the session still exists:
+      // a server restart ends live sessions, and retrying would never help.
+      if (s.kind === 'waiting' && (s.attempt === 1 || s.attempt % 3 === 0) && !ended) void checkStillLive();
     },
     onMessage: (raw: unknown) => {
       const msg = raw as ServerMsg;
@@ -183,6 +187,21 @@ export async function sessionView(root: HTMLElement, id: string): Promise<Cleanu
       }
     },
   });
+
+  let checking = false;
+  async function checkStillLive(): Promise<void> {
+    if (checking || ended) return;
+    checking = true;
+    const g = await sessionGone(id);
+    checking = false;
+    if (!g?.gone || ended) return;
+    ended = true;
+    sock.close(g.why);
+    setState(g.state ?? 'aborted');
+    hud.setBanner('Session over', g.why);
+    messages.append(h('p', { class: 'error', role: 'alert' }, `${g.why} (the server was restarted, or the session ended while you were away). `,
+      h('a', { href: `#/sessions/${id}` }, 'Open its review'), ' or ', h('a', { href: '#/drive' }, 'start a new one'), '.'));
+  }
 
   function control(command: ControlCommand): void {
     const msg: ClientMsg = { type: 'control', command };
