@@ -35,7 +35,7 @@ export function setupFor(pad: Gamepad): { setup: GamepadSetup; calibrated: boole
 
 export function gamepadPanel(onCalibrated?: (pad: Gamepad, s: GamepadSetup) => void): { el: HTMLElement; dispose: () => void } {
   const el = h('div', { class: 'card gamepads' });
-  let shown = '';
+  let shown: string | null = null;
   const refresh = () => {
     const pads = connectedPads();
     const key = pads.map((p) => `${p.index}:${p.id}:${loadGamepadSetup(p.id) ? 1 : 0}`).join('|');

@@ -158,6 +158,8 @@ export async function sessionView(root: HTMLElement, id: string): Promise<Cleanu
       conn.textContent = ended && s.kind === 'closed' ? 'session over' : connLabel(s);
       // After a few failed reconnects, ask whether the session still exists:
       // a server restart ends live sessions, and retrying would never help.
+      if (!ended && s.kind === 'waiting') hud.setBanner('Reconnecting…', connLabel(s));
+      else if (!ended && s.kind === 'open') setState(sessionState);
       if (s.kind === 'waiting' && (s.attempt === 1 || s.attempt % 3 === 0) && !ended) void checkStillLive();
     },
     onMessage: (raw: unknown) => {
