@@ -1,4 +1,5 @@
-// End-to-end, connection: the drive page shows its WebSocket state, keeps
+// End-to-end, inputs and connection: keyboard and pointer steering reach
+// the server (the hand angle it echoes), and the drive page shows its WebSocket state, keeps
 // reconnecting with backoff while the server is down (killed), and once the
 // server is back and reports the session over (a crash ends live sessions;
 // the recording is repaired) it stops retrying and says so in words, with a
@@ -22,7 +23,7 @@ after(async () => {
   await server?.stop();
 });
 
-test('the drive page retries after a server crash, then says the session is over', async () => {
+test('keyboard and pointer steer; after a server crash the page retries, then says the session is over', async () => {
   const r = await fetch(`${server.url}/api/sessions`, { method: 'POST', headers: { 'Content-Type': 'application/json' }, body: JSON.stringify({ mode: 'trainee', trainee: 'e2e-cleo' }) });
   assert.equal(r.status, 201);
   const { id } = await r.json();
@@ -32,6 +33,33 @@ test('the drive page retries after a server crash, then says the session is over
   await page.waitForSelector('.conn.open');
   await page.click('button[data-command=start]');
   await poll(async () => (await page.getAttribute('main', 'data-session-state')) === 'running', { what: 'running' });
+
+  // Keyboard: holding ← turns the hand left (positive), and it self-centres.
+  await page.keyboard.down('ArrowLeft');
+  await page.waitForTimeout(400);
+  const held = await poll(async () => {
+    const v = Number(await page.textContent('[data-k=hand]'));
+    return v > 20 ? v : null;
+  }, { what: 'the hand to turn left from the keyboard' });
+  await page.keyboard.up('ArrowLeft');
+  await poll(async () => Math.abs(Number(await page.textContent('[data-k=hand]'))) < 1, { what: 'self-centring' });
+  assert.equal((await page.textContent('[data-k=source]')).trim(), 'keyboard');
+  assert.ok(held > 20);
+
+  // Pointer: drag the wheel's rim from the top a quarter turn to the left.
+  const box = await (await page.$('.wheel-canvas')).boundingBox();
+  const cx = box.x + box.width / 2;
+  const cy = box.y + box.height / 2;
+  const rim = box.width * 0.36;
+  await page.mouse.move(cx, cy - rim);
+  await page.mouse.down();
+  for (let i = 1; i <= 10; i++) {
+    const a = (i / 10) * (Math.PI / 2);
+    await page.mouse.move(cx - Math.sin(a) * rim, cy - Math.cos(a) * rim);
+  }
+  await page.mouse.up();
+  assert.equal((await page.textContent('[data-k=source]')).trim(), 'pointer');
+  await poll(async () => Math.abs(Number(await page.textContent('[data-k=hand]')) - 90) < 5, { what: 'the hand at +90° after the drag' });
 
   // The server crashes (kill -9): the badge says the connection is lost and retries.
   const { port, dataDir } = server;

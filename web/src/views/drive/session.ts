@@ -7,8 +7,6 @@ import { api, errorText, wsUrl } from '../../api/client';
 import { sessionGone } from '../../api/sessions';
 import { resolveCourse } from '../../api/courses';
 import type { ClientMsg, Event as RunEvent, ServerMsg, SessionInfo, SummaryRecord, TickRecord } from '../../api/types';
-
-type ControlCommand = Extract<ClientMsg, { type: 'control' }>['command'];
 import { ReconnectingSocket, connLabel, type ConnState } from '../../api/ws';
 import type { CourseDef } from '../../lib/course';
 import { h, errorBox } from '../../lib/dom';
@@ -22,6 +20,8 @@ import type { Cleanup } from '../../router';
 import { gamepadPanel, connectedPads, setupFor } from './calibrate';
 import { Hud, WheelReadouts, wheelLegend } from './hud';
 import { summaryDialog } from './summary';
+
+type ControlCommand = Extract<ClientMsg, { type: 'control' }>['command'];
 
 /** Input is sent every control tick. */
 const INPUT_PERIOD_MS = 1000 / 30;
