@@ -61,6 +61,9 @@ export async function startServer(extraArgs = [], opts = {}) {
     stdio: ['ignore', 'pipe', 'pipe'],
     env: { ...process.env, RUST_LOG: process.env.RUST_LOG ?? 'info' },
   });
+  // Never leave a server behind, even if the test process dies.
+  const reap = () => proc.exitCode == null && proc.kill('SIGKILL');
+  process.once('exit', reap);
   proc.stdout.on('data', (d) => logs.push(String(d)));
   proc.stderr.on('data', (d) => logs.push(String(d)));
   await waitHealthy(url, proc);
