@@ -27,6 +27,8 @@ const METRIC_LABELS: Record<string, string> = {
   torque_limit_hits: 'torque-limit hits',
   expert_failures: 'expert failures',
 };
+/** Named metrics that count things (shown without decimals). */
+const COUNT_METRICS = new Set(['torque_limit_hits', 'expert_failures']);
 /** Named metrics that repeat a summary field (shown once, from the field). */
 const METRIC_DUPLICATES = new Set(['cones_hit', 'sets_entered', 'duration_s', 'speed_min_kmh', 'speed_max_kmh', 'peak_wheel_angle_deg', 'peak_lateral_accel_mps2', 'completed', 'off_road_ticks']);
 
@@ -45,7 +47,7 @@ export function metricRows(s: SummaryRecord): Array<[string, string]> {
   ];
   for (const [k, v] of Object.entries(s.metrics)) {
     if (METRIC_DUPLICATES.has(k)) continue;
-    rows.push([METRIC_LABELS[k] ?? k.replace(/_/g, ' '), Number.isInteger(v) ? String(v) : fmt(v, 2)]);
+    rows.push([METRIC_LABELS[k] ?? k.replace(/_/g, ' '), COUNT_METRICS.has(k) ? String(v) : fmt(v, 2)]);
   }
   return rows;
 }

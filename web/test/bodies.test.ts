@@ -1,0 +1,52 @@
+import { describe, expect, it } from 'vitest';
+import { sessionQuery } from '../src/api/sessions';
+import type { SessionInfo, SummaryRecord } from '../src/api/types';
+import { createBody } from '../src/views/drive/setup';
+import { progressPoints } from '../src/views/progress';
+import { metricRows } from '../src/views/review';
+import { runBody, trialMetrics } from '../src/views/runs';
+
+const summary = (over: Partial<SummaryRecord> = {}): SummaryRecord => ({
+  completed: true, ticks: 300, duration_s: 10, cones_hit: 1, sets_entered: 0, off_road_ticks: 0,
+  speed_min_mps: 5, speed_max_mps: 10, peak_wheel_angle_rad: 1, peak_lateral_accel_mps2: 3,
+  metrics: { rms_error_vs_expert_deg: 4, mean_authority: 0.5, cones_hit: 1, torque_limit_hits: 2 }, ...over,
+});
+
+describe('request bodies as the server takes them', () => {
+  it('session: guidance and speed choices', () => {
+    const base = { trainee: 'ana', course: 'slalom', kmh: 40, seed: 3, expert: 'cnn' } as const;
+    expect(createBody({ ...base, guidance: 'fading', speed: 'pedals' })).toEqual({
+      mode: 'trainee', trainee: 'ana', course: 'slalom', guidance: { mode: 'fading' }, speed: { kind: 'pedals', initial_speed_mps: 0 }, seed: 3, expert: 'cnn',
+    });
+    expect(createBody({ ...base, guidance: 'half', speed: 'constant' })).toMatchObject({ guidance: { mode: 'fixed', authority: 0.5 }, speed: { kind: 'constant', kmh: 40 } });
+    expect(createBody({ ...base, guidance: 'off', speed: 'random' })).toMatchObject({ guidance: { mode: 'off' }, speed: { kind: 'random', seed: 3 } });
+  });
+  it('run: driver and guidance only for simulated trainees', () => {
+    const c = { course: 'slalom', trials: 2, driver: 'novice', guidance: 'fading', speed: 'random', kmh: 40, seed: 1, expert: 'd1' } as const;
+    expect(runBody({ ...c, mode: 'autopilot' })).toEqual({ course: 'slalom', trials: 2, mode: 'autopilot', speed: { kind: 'random' }, seed: 1, expert: 'd1' });
+    expect(runBody({ ...c, mode: 'trainee', speed: 'constant' })).toMatchObject({ driver: 'novice', guidance: 'fading', speed: { kind: 'constant', kmh: 40 } });
+  });
+  it('session filters become query parameters', () => {
+    expect(sessionQuery({})).toBe('');
+    expect(sessionQuery({ trainee: 'a b', mode: 'trainee', live: true })).toBe('?trainee=a+b&mode=trainee&live=true');
+  });
+});
+
+describe('what the dashboard shows', () => {
+  it('metric rows: summary fields in display units, named metrics once', () => {
+    const rows = new Map(metricRows(summary()));
+    expect(rows.get('speed min–max, km/h')).toBe('18.0 – 36.0');
+    expect(rows.get('RMS error vs expert, °')).toBe('4.00');
+    expect(rows.get('torque-limit hits')).toBe('2');
+    expect([...rows.keys()].filter((k) => k.startsWith('cones hit'))).toHaveLength(1);
+  });
+  it('progress: finished sessions, oldest first', () => {
+    const s = (id: string, created_at: string, live = false, sum: SummaryRecord | null = summary()): SessionInfo =>
+      ({ id, created_at, live, summary: sum, trainee: 'ana', owner: 'ana', mode: 'trainee', course: 'slalom', state: 'finished', settings: {} }) as SessionInfo;
+    const pts = progressPoints([s('b', '2026-12-13T10:00:00Z'), s('a', '2026-12-12T10:00:00Z'), s('live', '2026-12-14T00:00:00Z', true, null)]);
+    expect(pts.map((p) => [p.n, p.session.id, p.mean_authority, p.rms_error_deg])).toEqual([[1, 'a', 0.5, 4], [2, 'b', 0.5, 4]]);
+  });
+  it('trial metrics by their CLI names', () => {
+    expect(trialMetrics({ cones_hit: 2, completed: true } as never)['cones_hit']).toBe(2);
+  });
+});
