@@ -131,6 +131,13 @@ test('drive a session with a gamepad, watch it live, finish it', async () => {
   assert.ok((await colouredPixels(page, '.wheel-canvas', [240, 180, 41], 20)) > 50, 'wheel drawn');
   await viewer.screenshot({ path: join(outDir, 'live.png') });
 
+  // Reset: back to the start line, waiting for Start (the recording goes on).
+  await setPad(page, { axes: [0], buttons: { 7: 0 } });
+  await page.click('button[data-command=reset]');
+  await poll(async () => (await page.getAttribute('main', 'data-session-state')) === 'created', { what: 'the reset' });
+  await page.click('button[data-command=start]');
+  await poll(async () => Number(await page.getAttribute('canvas.scene', 'data-car-x')) < 5, { what: 'the car back at the start line' });
+
   // Now let go of the wheel (H) and keep the throttle: the guidance torque
   // alone steers the car towards the expert's angle, the paper's autopilot
   // setting; the view follows it into the first cone set.
@@ -209,7 +216,9 @@ test('the finished session is on the dashboard and its review plots data', async
   assert.ok((await colouredPixels(page, '.plot.speed canvas', [240, 180, 41], 30)) > 50, 'speed drawn');
   assert.ok((await colouredPixels(page, '.plot.torque canvas', [255, 123, 114], 30)) > 30, 'torque drawn');
   assert.match(await page.textContent('table.metrics'), /cones hit/);
+  assert.equal(await page.getAttribute('.plot.path', 'data-series'), '2', 'one path per attempt (a reset)');
   const eventsText = await page.textContent('table.events');
+  assert.match(eventsText, /\d+\.\d\dreset/, 'the reset is on the timeline');
   assert.match(eventsText, /start/, 'the start command is listed');
   assert.match(eventsText, /finish/, 'the finish command is listed');
   await page.screenshot({ path: join(outDir, 'review.png'), fullPage: true });

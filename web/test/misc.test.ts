@@ -100,3 +100,16 @@ describe('events of a recording', () => {
     expect(got).toEqual([{ t_s: null, event: start }, { t_s: 1.5, event: hit }, { t_s: null, event: fin }]);
   });
 });
+
+describe('resets in a recording', () => {
+  it('keep session time increasing and split the attempts', async () => {
+    const { attempts, sessionTimes, timedEvents } = await import('../src/lib/trace');
+    const tick = (time_s: number) => ({ time_s, events: [] }) as never;
+    const ticks = [tick(0), tick(1 / 30), tick(2 / 30), tick(0), tick(1 / 30)];
+    const t = sessionTimes(ticks);
+    expect(t.map((v) => Math.round(v * 30))).toEqual([0, 1, 2, 3, 4]);
+    expect(attempts(ticks)).toEqual([[0, 3], [3, 5]]);
+    const reset = { kind: 'control', command: 'reset' } as const;
+    expect(timedEvents(ticks, [reset])[0]!.t_s).toBeCloseTo(3 / 30);
+  });
+});

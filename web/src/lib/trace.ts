@@ -24,10 +24,43 @@ export interface TimedEvent {
   event: RunEvent;
 }
 
-export function columns(ticks: readonly TickRecord[]): TraceColumns {
-  const c: TraceColumns = { t_s: [], x_m: [], y_m: [], wheel_deg: [], hand_deg: [], expert_deg: [], speed_kmh: [], speed_cmd_kmh: [], torque_nm: [], authority: [], lat_accel_mps2: [] };
+/** Control tick period, s (30 Hz). */
+const TICK_S = 1 / 30;
+
+/**
+ * Session time of each tick, s: the run's `time_s` restarts at 0 after a
+ * reset, so each restart continues one tick after the last time before it,
+ * keeping the time axis increasing across attempts.
+ */
+export function sessionTimes(ticks: readonly TickRecord[]): number[] {
+  const out: number[] = [];
+  let offset = 0;
+  let prev = -Infinity;
   for (const t of ticks) {
-    c.t_s.push(t.time_s);
+    if (t.time_s + offset < prev) offset = prev + TICK_S - t.time_s;
+    prev = t.time_s + offset;
+    out.push(prev);
+  }
+  return out;
+}
+
+/** Index ranges [start, end) of the attempts (a reset starts a new one). */
+export function attempts(ticks: readonly TickRecord[]): Array<[number, number]> {
+  const out: Array<[number, number]> = [];
+  let start = 0;
+  for (let i = 1; i < ticks.length; i++) {
+    if (ticks[i]!.time_s < ticks[i - 1]!.time_s) {
+      out.push([start, i]);
+      start = i;
+    }
+  }
+  if (ticks.length > 0) out.push([start, ticks.length]);
+  return out;
+}
+
+export function columns(ticks: readonly TickRecord[]): TraceColumns {
+  const c: TraceColumns = { t_s: sessionTimes(ticks), x_m: [], y_m: [], wheel_deg: [], hand_deg: [], expert_deg: [], speed_kmh: [], speed_cmd_kmh: [], torque_nm: [], authority: [], lat_accel_mps2: [] };
+  for (const t of ticks) {
     c.x_m.push(t.car.x_m);
     c.y_m.push(t.car.y_m);
     c.wheel_deg.push(degFromRad(t.wheel.angle_rad));
@@ -44,13 +77,18 @@ export function columns(ticks: readonly TickRecord[]): TraceColumns {
 
 /**
  * Every event of a recording in order: those of the ticks with their tick's
- * time, and those only in the event topic (recorded between ticks) without
+ * session time (see `sessionTimes`), and those only in the event topic (recorded between ticks) without
  * one. `all` is the event topic (a superset of the ticks' events, same order).
  */
 export function timedEvents(ticks: readonly TickRecord[], all: readonly RunEvent[] = []): TimedEvent[] {
+  const times = sessionTimes(ticks);
   const inTicks: TimedEvent[] = [];
-  for (const t of ticks) for (const event of t.events) inTicks.push({ t_s: t.time_s, event });
+  ticks.forEach((t, i) => {
+    for (const event of t.events) inTicks.push({ t_s: times[i]!, event });
+  });
   if (all.length <= inTicks.length) return inTicks;
+  // A reset is known to sit just before the first tick of the next attempt.
+  const resetTimes = attempts(ticks).slice(1).map(([start]) => times[start]!);
   const out: TimedEvent[] = [];
   let j = 0;
   for (const event of all) {
@@ -58,6 +96,8 @@ export function timedEvents(ticks: readonly TickRecord[], all: readonly RunEvent
     if (next && JSON.stringify(next.event) === JSON.stringify(event)) {
       out.push(next);
       j++;
+    } else if (event.kind === 'control' && event.command === 'reset' && resetTimes.length > 0) {
+      out.push({ t_s: resetTimes.shift()!, event });
     } else out.push({ t_s: null, event });
   }
   // Anything left (a tick event missing from the topic) still counts.

@@ -106,9 +106,11 @@ export function timeChart(
   );
 }
 
-/** The path from above: y (left) against x (along the course), with the road, cone sets and hit cones. */
-export function pathChart(el: HTMLElement, course: CourseDef, cols: TraceColumns, hitCones: ReadonlySet<number>): Chart {
-  const [xs, ys] = forwardPath(cols.x_m, cols.y_m);
+/** The path from above: y (left) against x (along the course), with the road, cone sets and hit cones; one line per attempt (a reset starts one). */
+export function pathChart(el: HTMLElement, course: CourseDef, cols: TraceColumns, runs: ReadonlyArray<[number, number]>, hitCones: ReadonlySet<number>): Chart {
+  const paths = (runs.length ? runs : [[0, 0] as [number, number]]).map(([a, b]) => forwardPath(cols.x_m.slice(a, b), cols.y_m.slice(a, b)));
+  const data: uPlot.AlignedData = paths.length === 1 ? [paths[0]![0], paths[0]![1]] : uPlot.join(paths.map(([xs, ys]) => [xs, ys] as uPlot.AlignedData));
+  const PALETTE = [COLORS.driver, '#d2a8ff', '#f0b429', '#3fb950', '#ff7b72'];
   const cones = courseCones(course);
   const road = course.road;
   const drawCourse: uPlot.Plugin = {
@@ -147,11 +149,11 @@ export function pathChart(el: HTMLElement, course: CourseDef, cols: TraceColumns
     {
       scales: { x: { time: false, range: [road.x_start_m, road.x_end_m] }, y: { range: [road.y_min_m - 0.5, road.y_max_m + 0.5] } },
       axes: [{ ...AXIS, label: 'x along the course, m' }, { ...AXIS, label: 'y (left), m' }],
-      series: [{ label: 'x, m' }, { label: 'path y, m', stroke: COLORS.driver, width: 2 }],
+      series: [{ label: 'x, m' }, ...paths.map((_, i) => ({ label: paths.length === 1 ? 'path y, m' : `attempt ${i + 1}, y m`, stroke: i === paths.length - 1 ? COLORS.driver : PALETTE[(i % (PALETTE.length - 1)) + 1], width: 2, spanGaps: true }))],
       plugins: [drawCourse],
       legend: { live: true },
     },
-    [xs, ys],
+    data,
     240,
   );
 }

@@ -7,7 +7,7 @@ import { resolveCourse } from '../api/courses';
 import { getSession } from '../api/sessions';
 import type { SessionInfo, SummaryRecord, Trace } from '../api/types';
 import { h, errorBox, formatDateTime } from '../lib/dom';
-import { columns, eventLabel, timedEvents } from '../lib/trace';
+import { attempts, columns, eventLabel, timedEvents } from '../lib/trace';
 import { degFromRad, fmt, formatLapTime, kmhFromMps } from '../lib/units';
 import { COLORS, pathChart, timeChart, type Chart } from '../plots/plots';
 import type { Cleanup } from '../router';
@@ -75,7 +75,7 @@ export async function reviewPage(root: HTMLElement, params: Record<string, strin
   root.append(
     h('h1', null, `Review: ${info.trainee} · ${info.mode} · ${info.course}`),
     h('p', { class: 'controls' },
-      h('span', { class: 'muted' }, `started ${formatDateTime(info.created_at)} · ${info.state} · ${trace.ticks.length} ticks`),
+      h('span', { class: 'muted' }, `started ${formatDateTime(info.created_at)} · ${info.state} · ${trace.ticks.length} ticks${attempts(trace.ticks).length > 1 ? ` · ${attempts(trace.ticks).length} attempts (reset)` : ''}`),
       info.live ? h('a', { href: `#/live/${id}` }, 'watch live') : h('a', { href: withToken(`/api/sessions/${id}/recording`), download: `${id}.mcap`, class: 'download' }, 'Download MCAP (opens in Foxglove)'),
       h('a', { href: `#/progress/${encodeURIComponent(info.trainee)}` }, `${info.trainee}'s progress`),
     ),
@@ -105,7 +105,8 @@ export async function reviewPage(root: HTMLElement, params: Record<string, strin
   );
 
   const charts: Chart[] = [];
-  charts.push(pathChart(pathEl, course, cols, hits));
+  const runs = attempts(trace.ticks);
+  charts.push(pathChart(pathEl, course, cols, runs, hits));
   charts.push(timeChart(steerEl, cols.t_s, [
     { label: 'driver (wheel), °', values: cols.wheel_deg, stroke: COLORS.driver },
     { label: 'expert, °', values: cols.expert_deg, stroke: COLORS.expert },
