@@ -1,5 +1,5 @@
-// End-to-end, inputs and connection: keyboard and pointer steering reach
-// the server (the hand angle it echoes), and the drive page shows its WebSocket state, keeps
+// End-to-end, inputs and connection: a cruise-control session, keyboard and
+// pointer steering reaching the server (the hand angle it echoes), and the drive page shows its WebSocket state, keeps
 // reconnecting with backoff while the server is down (killed), and once the
 // server is back and reports the session over (a crash ends live sessions;
 // the recording is repaired) it stops retrying and says so in words, with a
@@ -23,8 +23,8 @@ after(async () => {
   await server?.stop();
 });
 
-test('keyboard and pointer steer; after a server crash the page retries, then says the session is over', async () => {
-  const r = await fetch(`${server.url}/api/sessions`, { method: 'POST', headers: { 'Content-Type': 'application/json' }, body: JSON.stringify({ mode: 'trainee', trainee: 'e2e-cleo' }) });
+test('cruise, keyboard and pointer steer; after a server crash the page retries, then says the session is over', async () => {
+  const r = await fetch(`${server.url}/api/sessions`, { method: 'POST', headers: { 'Content-Type': 'application/json' }, body: JSON.stringify({ mode: 'trainee', trainee: 'e2e-cleo', speed: { kind: 'constant', kmh: 30 } }) });
   assert.equal(r.status, 201);
   const { id } = await r.json();
   const context = await browser.newContext({ viewport: { width: 1280, height: 800 } });
@@ -33,6 +33,10 @@ test('keyboard and pointer steer; after a server crash the page retries, then sa
   await page.waitForSelector('.conn.open');
   await page.click('button[data-command=start]');
   await poll(async () => (await page.getAttribute('main', 'data-session-state')) === 'running', { what: 'running' });
+
+  // Cruise: the server holds 30 km/h without pedals; the HUD shows the target.
+  await poll(async () => (await page.textContent('[data-k=target]')) === 'cruise 30', { what: 'the cruise target' });
+  await poll(async () => Number(await page.textContent('[data-k=speed]')) >= 10, { what: 'the car to speed up on cruise' });
 
   // Keyboard: holding ← turns the hand left (positive), and it self-centres.
   await page.keyboard.down('ArrowLeft');

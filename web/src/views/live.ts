@@ -13,7 +13,7 @@ import { degFromRad, fmt } from '../lib/units';
 import { SceneRenderer } from '../render/scene';
 import { WheelRenderer } from '../render/wheel';
 import type { Cleanup } from '../router';
-import { Hud, WheelReadouts, wheelLegend } from './drive/hud';
+import { Hud, WheelReadouts, modeLabel, wheelLegend } from './drive/hud';
 import { poseOf, torqueMaxOf } from './drive/session';
 import { eventLabel } from '../lib/trace';
 
@@ -30,7 +30,7 @@ export async function livePage(root: HTMLElement, params: Record<string, string>
   const torqueMax = torqueMaxOf(info.settings);
   const sceneCanvas = h('canvas', { class: 'scene' });
   const wheelCanvas = h('canvas', { class: 'wheel-canvas', style: 'cursor:default' });
-  const hud = new Hud(info.mode);
+  const hud = new Hud(modeLabel(info));
   const conn = h('span', { class: 'conn connecting' }, 'connecting…');
   const log = h('ol', { class: 'events muted', reversed: true });
   const noEvents = h('p', { class: 'muted' }, 'none yet');
@@ -77,7 +77,7 @@ export async function livePage(root: HTMLElement, params: Record<string, string>
           log.prepend(h('li', null, `${fmt(m.tick.time_s, 1)} s: ${eventLabel(e)}`));
           noEvents.hidden = true;
         }
-        hud.update({ speed_mps: m.tick.car.speed_mps, lap_time_s: m.lap_time_s, cones_hit: m.cones_hit, authority: m.tick.authority });
+        hud.update({ speed_mps: m.tick.car.speed_mps, speed_command_mps: m.tick.input.speed_command_mps, lap_time_s: m.lap_time_s, cones_hit: m.cones_hit, authority: m.tick.authority });
         status.textContent = m.session_state;
       } else if (m.type === 'status') {
         status.textContent = m.session_state + (m.reason ? ` (${m.reason})` : '');

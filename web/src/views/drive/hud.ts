@@ -8,6 +8,7 @@ export class Hud {
   readonly el: HTMLElement;
   readonly banner: HTMLElement;
   private readonly speed = h('div', { class: 'v big', 'data-k': 'speed' }, '0');
+  private readonly target = h('div', { class: 'k', 'data-k': 'target' });
   private readonly lap = h('div', { class: 'v', 'data-k': 'lap' }, '0:00.0');
   private readonly cones = h('div', { class: 'v', 'data-k': 'cones' }, '0');
   private readonly mode = h('div', { class: 'v', 'data-k': 'mode' }, '–');
@@ -20,7 +21,7 @@ export class Hud {
     const cell = (k: string, v: HTMLElement, extra?: HTMLElement) => h('div', null, h('div', { class: 'k' }, k), v, extra);
     this.mode.textContent = mode;
     this.el = h('div', { class: 'hud', 'aria-live': 'off' },
-      cell('km/h', this.speed),
+      cell('km/h', this.speed, this.target),
       cell('lap', this.lap),
       cell('cones hit', this.cones),
       cell('mode', this.mode),
@@ -29,8 +30,9 @@ export class Hud {
     this.banner = h('div', { class: 'state-banner' }, this.bannerText, this.bannerSub);
   }
 
-  update(v: { speed_mps: number; lap_time_s: number; cones_hit: number; authority: number }): void {
+  update(v: { speed_mps: number; speed_command_mps?: number | null; lap_time_s: number; cones_hit: number; authority: number }): void {
     this.speed.textContent = fmt(kmhFromMps(v.speed_mps), 0);
+    this.target.textContent = v.speed_command_mps == null ? '' : `cruise ${fmt(kmhFromMps(v.speed_command_mps), 0)}`;
     this.lap.textContent = formatLapTime(v.lap_time_s);
     this.cones.textContent = String(v.cones_hit);
     this.cones.style.color = v.cones_hit > 0 ? 'var(--red)' : '';
@@ -80,4 +82,10 @@ export function wheelLegend(): HTMLElement {
     h('i', { style: 'background:#58a6ff' }), 'hand ',
     h('i', { style: 'background:#2ecc71' }), 'expert ',
     h('i', { style: 'background:#ff7b72' }), 'pull');
+}
+
+/** "trainee · fading": the session mode and, when there is guidance, its kind. */
+export function modeLabel(info: { mode: string; settings?: unknown }): string {
+  const kind = (info.settings as { guidance?: { mode?: { kind?: unknown } } } | null)?.guidance?.mode?.kind;
+  return typeof kind === 'string' && info.mode !== 'demo' ? `${info.mode} · ${kind}` : info.mode;
 }

@@ -18,7 +18,7 @@ import { SceneRenderer } from '../../render/scene';
 import { WheelRenderer } from '../../render/wheel';
 import type { Cleanup } from '../../router';
 import { gamepadPanel, connectedPads, setupFor } from './calibrate';
-import { Hud, WheelReadouts, wheelLegend } from './hud';
+import { Hud, WheelReadouts, modeLabel, wheelLegend } from './hud';
 import { summaryDialog } from './summary';
 
 type ControlCommand = Extract<ClientMsg, { type: 'control' }>['command'];
@@ -70,7 +70,7 @@ export async function sessionView(root: HTMLElement, id: string): Promise<Cleanu
   // --- DOM
   const sceneCanvas = h('canvas', { class: 'scene', 'aria-label': 'top-down view of the course and the car' });
   const wheelCanvas = h('canvas', { class: 'wheel-canvas', 'aria-label': 'steering wheel' });
-  const hud = new Hud(info.mode);
+  const hud = new Hud(modeLabel(info));
   const conn = h('span', { class: 'conn connecting', 'data-conn': 'connecting' }, 'connecting…');
   const btn = (label: string, cls: string, command: ControlCommand) =>
     h('button', { type: 'button', class: cls, 'data-command': command, onclick: () => control(command) }, label);
@@ -171,7 +171,7 @@ export async function sessionView(root: HTMLElement, id: string): Promise<Cleanu
           latest = t;
           interp.push(t.time_s, poseOf(t), performance.now());
           onEvents(t.events);
-          hud.update({ speed_mps: t.car.speed_mps, lap_time_s: msg.lap_time_s, cones_hit: msg.cones_hit, authority: t.authority });
+          hud.update({ speed_mps: t.car.speed_mps, speed_command_mps: t.input.speed_command_mps, lap_time_s: msg.lap_time_s, cones_hit: msg.cones_hit, authority: t.authority });
           if (msg.session_state !== sessionState) setState(msg.session_state);
           break;
         }
