@@ -126,6 +126,14 @@ test('drive a session with a gamepad, watch it live, finish it', async () => {
   const maxRumble = Math.max(...effects.map((e) => e.strongMagnitude));
   assert.ok(maxRumble > 0.02, `rumble grows with torque: max ${maxRumble}`);
 
+  // Drawn at the display rate, with new (interpolated) poses between the 30 Hz frames.
+  await page.waitForTimeout(1100);
+  const fps = Number(await page.getAttribute('canvas.scene', 'data-fps'));
+  const poses = Number(await page.getAttribute('canvas.scene', 'data-poses-per-s'));
+  console.log(`drive page: ${fps} frames/s, ${poses} distinct poses/s`);
+  assert.ok(fps >= 20, `drawn at the display rate: ${fps} fps`);
+  assert.ok(poses >= 0.8 * fps, `every drawn frame shows a new, interpolated pose: ${poses}/s at ${fps} fps`);
+
   // Scene and wheel are drawn (not blank): the blue car and the amber top mark.
   assert.ok((await colouredPixels(page, 'canvas.scene', [31, 111, 235], 20)) > 200, 'car drawn');
   assert.ok((await colouredPixels(page, '.wheel-canvas', [240, 180, 41], 20)) > 50, 'wheel drawn');

@@ -296,10 +296,25 @@ export async function sessionView(root: HTMLElement, id: string): Promise<Cleanu
   }, INPUT_PERIOD_MS);
 
   // --- drawing at the display rate
+  // Drawing rate and how many of the frames showed a new pose (interpolated
+  // between the 30 Hz state frames), per second, for tests and tooling.
   let raf = 0;
+  let fpsWindow = { t0: performance.now(), frames: 0, poses: 0, lastX: NaN };
   const frame = () => {
     raf = requestAnimationFrame(frame);
-    const pose = interp.sample(performance.now());
+    const now = performance.now();
+    const pose = interp.sample(now);
+    fpsWindow.frames++;
+    if (pose && pose.x_m !== fpsWindow.lastX) {
+      fpsWindow.poses++;
+      fpsWindow.lastX = pose.x_m;
+    }
+    if (now - fpsWindow.t0 >= 1000) {
+      const s = (now - fpsWindow.t0) / 1000;
+      sceneCanvas.dataset.fps = (fpsWindow.frames / s).toFixed(0);
+      sceneCanvas.dataset.posesPerS = (fpsWindow.poses / s).toFixed(0);
+      fpsWindow = { t0: now, frames: 0, poses: 0, lastX: fpsWindow.lastX };
+    }
     scene.draw(pose, latest?.car.road_wheel_angle_rad ?? 0);
     const hand = pose?.hand_angle_rad ?? null;
     const v = {
