@@ -103,6 +103,9 @@ test('drive a session with a gamepad, watch it live, finish it', async () => {
   await viewer.goto(`${server.url}/#/live/${sessionId}`);
   await viewer.waitForSelector('.conn.open');
   await poll(async () => Math.abs(Number(await viewer.getAttribute('.wheel-canvas', 'data-wheel-deg'))) > 2, { what: 'the viewer\'s wheel to turn' });
+  await viewer.screenshot({ path: join(outDir, 'live.png') });
+  // The driver's tab back in front (a browser throttles timers and drawing in background tabs).
+  await page.bringToFront();
 
   // The wheel widget turns, torque shows, the car moves, rumble is requested.
   const wheelDeg = await poll(async () => {
@@ -126,8 +129,10 @@ test('drive a session with a gamepad, watch it live, finish it', async () => {
   const maxRumble = Math.max(...effects.map((e) => e.strongMagnitude));
   assert.ok(maxRumble > 0.02, `rumble grows with torque: max ${maxRumble}`);
 
-  // Drawn at the display rate, with new (interpolated) poses between the 30 Hz frames.
-  await page.waitForTimeout(1100);
+  // Drawn at the display rate, with new (interpolated) poses between the 30 Hz frames
+  // (the driver's tab in front: a browser throttles drawing in background tabs).
+  await page.bringToFront();
+  await page.waitForTimeout(2100);
   const fps = Number(await page.getAttribute('canvas.scene', 'data-fps'));
   const poses = Number(await page.getAttribute('canvas.scene', 'data-poses-per-s'));
   console.log(`drive page: ${fps} frames/s, ${poses} distinct poses/s`);
@@ -137,7 +142,6 @@ test('drive a session with a gamepad, watch it live, finish it', async () => {
   // Scene and wheel are drawn (not blank): the blue car and the amber top mark.
   assert.ok((await colouredPixels(page, 'canvas.scene', [31, 111, 235], 20)) > 200, 'car drawn');
   assert.ok((await colouredPixels(page, '.wheel-canvas', [240, 180, 41], 20)) > 50, 'wheel drawn');
-  await viewer.screenshot({ path: join(outDir, 'live.png') });
 
   // Reset: back to the start line, waiting for Start (the recording goes on).
   await setPad(page, { axes: [0], buttons: { 7: 0 } });
