@@ -6,6 +6,7 @@
 //! `dataset` / `api` (I/O adapters) ← `report` (the evaluation: figures
 //! and tables from batches of trials; nothing depends on it). The binary in `main.rs` only wires them.
 
+pub mod api;
 pub mod cli;
 pub mod dataset;
 pub mod expert;

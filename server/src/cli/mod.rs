@@ -6,7 +6,9 @@ mod dagger;
 mod dataset;
 mod eval_model;
 mod report;
+mod openapi;
 mod run;
+mod serve;
 
 use std::process::ExitCode;
 
@@ -34,10 +36,14 @@ pub enum Command {
     Dagger(dagger::DaggerArgs),
     /// MSE and R² of an ONNX expert on a dataset's train and test splits (through tract).
     EvalModel(eval_model::EvalArgs),
+    /// Print the server's OpenAPI document (JSON) to stdout.
+    Openapi,
     /// Automated trials faster than real time (autopilot, simulated trainee, demo).
     Run(run::RunArgs),
     /// The evaluation report: the paper's trials and figures, many trials, smoothness vs the experts, the simulated novice.
     Report(report::ReportArgs),
+    /// Run the server: live sessions over WebSocket, REST API, recordings.
+    Serve(serve::ServeArgs),
 }
 
 /// Parse the command line and run; errors are printed with their causes.
@@ -48,8 +54,10 @@ pub fn main() -> ExitCode {
         Command::Dataset(args) => dataset::run(args),
         Command::Dagger(args) => dagger::run(args),
         Command::EvalModel(args) => eval_model::run(args),
+        Command::Openapi => openapi::run(),
         Command::Run(args) => run::run(args),
         Command::Report(args) => report::run(args),
+        Command::Serve(args) => serve::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

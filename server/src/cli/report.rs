@@ -11,7 +11,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use super::run::{load_course, load_model};
 use crate::expert::styles::EXPERT_COUNT;
 use crate::report::{self, ReportConfig};
-use crate::session::batch::{ExpertSource, default_threads};
+use crate::session::plan::{ExpertSource, default_threads};
 
 /// Arguments of `drivecoach report`.
 #[derive(Debug, clap::Args)]

@@ -5,20 +5,20 @@
 use std::fs::File;
 use std::io::BufWriter;
 use std::path::PathBuf;
+use std::sync::Arc;
 use std::time::Instant;
 
 use anyhow::{Context, bail};
 use serde::Serialize;
 
-use crate::dataset::mix_seed;
 use crate::expert::cnn::CnnModel;
 use crate::expert::styles;
-use crate::session::batch::{self, BatchSummary, ExpertSource, Mode, SpeedSource, TrialPlan};
+use crate::session::batch::{self, BatchSummary, ExpertChoice, SpeedSpec, TrialMode, TrialPlan};
 use crate::session::metrics::TrialMetrics;
 use crate::session::recorder::Recorder;
+use crate::session::trial::run_trial;
 use crate::sim::course::Course;
-use crate::sim::plant::PlantParams;
-use crate::sim::speed_profile::{RandomProfileSpec, SpeedProfile};
+use crate::sim::speed_profile::SpeedProfile;
 
 /// Who drives.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, Serialize)]
@@ -30,6 +30,16 @@ pub enum RunMode {
     Trainee,
     /// A synthetic expert (`--driver`) drives without guidance.
     Demo,
+}
+
+impl From<RunMode> for TrialMode {
+    fn from(m: RunMode) -> Self {
+        match m {
+            RunMode::Autopilot => TrialMode::Autopilot,
+            RunMode::Trainee => TrialMode::Trainee,
+            RunMode::Demo => TrialMode::Demo,
+        }
+    }
 }
 
 /// Guidance authority for trainee runs.
@@ -44,22 +54,12 @@ pub enum GuidanceChoice {
     Fading,
 }
 
-impl From<RunMode> for Mode {
-    fn from(m: RunMode) -> Self {
-        match m {
-            RunMode::Autopilot => Mode::Autopilot,
-            RunMode::Trainee => Mode::Trainee,
-            RunMode::Demo => Mode::Demo,
-        }
-    }
-}
-
 impl From<GuidanceChoice> for batch::GuidanceChoice {
     fn from(g: GuidanceChoice) -> Self {
         match g {
-            GuidanceChoice::Off => batch::GuidanceChoice::Off,
-            GuidanceChoice::Fixed => batch::GuidanceChoice::Fixed,
-            GuidanceChoice::Fading => batch::GuidanceChoice::Fading,
+            GuidanceChoice::Off => Self::Off,
+            GuidanceChoice::Fixed => Self::Fixed,
+            GuidanceChoice::Fading => Self::Fading,
         }
     }
 }
@@ -120,52 +120,46 @@ struct Report {
     wall_time_s: f64,
 }
 
-/// The `--speed` argument: random profiles, one constant speed or a profile file.
-pub(crate) fn speed_source(spec: &str) -> anyhow::Result<SpeedSource> {
+fn speed_for(spec: &str) -> anyhow::Result<SpeedSpec> {
     if spec == "random" {
-        return Ok(SpeedSource::Random(RandomProfileSpec::default()));
+        return Ok(SpeedSpec::Random);
     }
-    if let Some(kmh) = spec.strip_prefix("constant:") {
+    let speed = if let Some(kmh) = spec.strip_prefix("constant:") {
         let kmh: f64 = kmh
             .parse()
             .with_context(|| format!("--speed {spec}: not a number of km/h"))?;
-        let p = SpeedProfile::Constant {
-            speed_mps: kmh / 3.6,
-        };
-        p.validate().with_context(|| format!("--speed {spec}"))?;
-        return Ok(SpeedSource::Given(p));
-    }
-    let text = std::fs::read_to_string(spec)
-        .with_context(|| format!("--speed {spec}: reading the profile file"))?;
-    let p: SpeedProfile = serde_json::from_str(&text)
-        .with_context(|| format!("--speed {spec}: not a speed profile"))?;
-    p.validate().with_context(|| format!("--speed {spec}"))?;
-    Ok(SpeedSource::Given(p))
-}
-
-/// The `--course` argument: a course file, or the built-in slalom.
-pub(crate) fn load_course(path: Option<&PathBuf>) -> anyhow::Result<Course> {
-    Ok(match path {
-        Some(path) => {
-            Course::load(path).with_context(|| format!("loading course {}", path.display()))?
-        }
-        None => Course::default_slalom()?,
-    })
-}
-
-/// Load, check and optimise the ONNX expert.
-pub(crate) fn load_model(path: &std::path::Path) -> anyhow::Result<std::sync::Arc<CnnModel>> {
-    CnnModel::load(path).with_context(|| format!("loading model {}", path.display()))
+        SpeedSpec::Constant { kmh }
+    } else {
+        let text = std::fs::read_to_string(spec)
+            .with_context(|| format!("--speed {spec}: reading the profile file"))?;
+        let profile: SpeedProfile = serde_json::from_str(&text)
+            .with_context(|| format!("--speed {spec}: not a speed profile"))?;
+        SpeedSpec::Profile { profile }
+    };
+    // Validate once up front (the profile does not depend on the trial).
+    speed
+        .profile(&mut rand::SeedableRng::seed_from_u64(0))
+        .with_context(|| format!("--speed {spec}"))?;
+    Ok(speed)
 }
 
 /// Run it.
 pub fn run(args: RunArgs) -> anyhow::Result<()> {
-    let course = load_course(args.course.as_ref())?;
-    let expert = if args.expert == "cnn" {
-        ExpertSource::Cnn(load_model(&args.model)?)
-    } else if let Some(params) = styles::by_name(&args.expert) {
-        ExpertSource::Synthetic(params)
+    let course = match &args.course {
+        Some(path) => {
+            Course::load(path).with_context(|| format!("loading course {}", path.display()))?
+        }
+        None => Course::default_slalom()?,
+    };
+    let model: Option<Arc<CnnModel>> = if args.expert == "cnn" {
+        Some(
+            CnnModel::load(&args.model)
+                .with_context(|| format!("loading model {}", args.model.display()))?,
+        )
     } else {
+        None
+    };
+    let Some(expert) = ExpertChoice::by_name(&args.expert, model.as_ref()) else {
         bail!(
             "--expert {}: expected `cnn` or one of d1, d2, d3, d4",
             args.expert
@@ -177,31 +171,31 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
             args.driver
         )
     })?;
-    let speed = speed_source(&args.speed)?;
-    if let Some(out) = &args.out {
-        std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
-    }
     let plan = TrialPlan {
         mode: args.mode.into(),
         course,
-        plant: PlantParams::default(),
+        speed: speed_for(&args.speed)?,
         expert,
         driver,
         guidance: args.guidance.into(),
-        speed,
+        seed: args.seed,
     };
+    if let Some(out) = &args.out {
+        std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    }
     let started = Instant::now();
     let mut lines = Vec::with_capacity(args.trials);
     for trial in 0..args.trials {
-        let seed = mix_seed(args.seed, trial as u64);
+        let seed = plan.trial_seed(trial);
+        let session = plan.session(trial)?;
         let outcome = match &args.out {
             Some(dir) => {
                 let path = dir.join(format!("trial{trial:04}.mcap"));
                 let file =
                     File::create(&path).with_context(|| format!("creating {}", path.display()))?;
-                plan.run(seed, Some(Recorder::new(BufWriter::new(file))?))?
+                run_trial(session, Some(Recorder::new(BufWriter::new(file))?))?
             }
-            None => plan.run::<std::io::Cursor<Vec<u8>>>(seed, None)?,
+            None => run_trial::<std::io::Cursor<Vec<u8>>>(session, None)?,
         };
         if !args.json {
             let m = &outcome.metrics;
@@ -224,7 +218,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
             metrics: outcome.metrics,
         });
     }
-    let metrics: Vec<&TrialMetrics> = lines.iter().map(|l| &l.metrics).collect();
+    let metrics: Vec<TrialMetrics> = lines.iter().map(|l| l.metrics.clone()).collect();
     let report = Report {
         mode: args.mode,
         summary: BatchSummary::of(&metrics),

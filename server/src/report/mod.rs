@@ -3,7 +3,7 @@
 //! smoothness comparison against the synthetic experts on the same speed
 //! traces, and the simulated novice with guidance off, fixed and fading.
 //!
-//! Everything runs headless through [`crate::session::batch`]; trial `i`
+//! Everything runs headless through [`crate::session::plan`]; trial `i`
 //! of a batch has seed `mix_seed(seed, i)`, exactly as `drivecoach run`, so
 //! any row of the report can be re-run there. The numbers are whatever the
 //! model does: nothing here tunes or filters them.
@@ -26,7 +26,7 @@ use serde::Serialize;
 use crate::dataset::mix_seed;
 use crate::expert::styles;
 use crate::guidance::GuidanceConfig;
-use crate::session::batch::{
+use crate::session::plan::{
     BatchError, BatchSummary, ExpertSource, GuidanceChoice, Mode, SpeedSource, TrialPlan, mean,
 };
 use crate::session::messages::TickRecord;

@@ -6,7 +6,7 @@ use std::num::NonZeroUsize;
 
 use super::plots::FIGURE_SIZE_PX;
 use super::*;
-use crate::session::batch::is_clean;
+use crate::session::plan::is_clean;
 
 fn config() -> ReportConfig {
     ReportConfig {

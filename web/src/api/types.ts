@@ -1,0 +1,32 @@
+//! Names for the generated API types (`schema.d.ts`, from the server's
+//! OpenAPI document via `npm run gen:types`). Nothing here is written by
+//! hand except the aliases.
+import type { components } from './schema';
+
+type S = components['schemas'];
+
+export type CarMsg = S['CarMsg'];
+export type WheelMsg = S['WheelMsg'];
+export type InputMsg = S['InputMsg'];
+export type Event = S['Event'];
+export type TickRecord = S['TickRecord'];
+export type MetaRecord = S['MetaRecord'];
+export type SummaryRecord = S['SummaryRecord'];
+export type SessionState = S['SessionState'];
+export type SessionInfo = S['SessionView'];
+export type CreateSessionBody = S['CreateSession'];
+export type CreateSessionResponse = S['CreatedSession'];
+export type Me = S['Caller'];
+export type CourseEntry = S['NamedCourse'];
+export type Course = S['Course'];
+export type ConeSet = S['ConeSet'];
+export type ConeRow = S['ConeRow'];
+export type Trace = S['Trace'];
+export type CreateRunBody = S['CreateRun'];
+export type RunStarted = S['RunStarted'];
+export type RunInfo = S['RunView'];
+export type TrialResult = S['TrialResult'];
+export type BatchSummary = S['BatchSummary'];
+export type ServerMsg = S['ServerMsg'];
+export type ClientMsg = S['ClientMsg'];
+export type ErrorBody = S['ErrorBody'];

@@ -1,0 +1,348 @@
+//! Driving a session: the followed top-down scene, the wheel widget, the
+//! HUD; keyboard, pointer and gamepad input sent at 30 Hz over the session's
+//! WebSocket; rumble scaled to the guidance torque; start/pause/reset/finish
+//! and the end-of-run summary.
+
+import { api, errorText, wsUrl } from '../../api/client';
+import { sessionGone } from '../../api/sessions';
+import { resolveCourse } from '../../api/courses';
+import type { ClientMsg, Event as RunEvent, ServerMsg, SessionInfo, SummaryRecord, TickRecord } from '../../api/types';
+import { ReconnectingSocket, connLabel, type ConnState } from '../../api/ws';
+import type { CourseDef } from '../../lib/course';
+import { h, errorBox } from '../../lib/dom';
+import { rumbleFor } from '../../lib/haptics';
+import { DriverControls } from '../../lib/input';
+import { FrameInterpolator, type Pose } from '../../lib/interp';
+import { degFromRad, fmt } from '../../lib/units';
+import { SceneRenderer } from '../../render/scene';
+import { WheelRenderer } from '../../render/wheel';
+import type { Cleanup } from '../../router';
+import { gamepadPanel, connectedPads, setupFor } from './calibrate';
+import { Hud, WheelReadouts, modeLabel, wheelLegend } from './hud';
+import { summaryDialog } from './summary';
+
+type ControlCommand = Extract<ClientMsg, { type: 'control' }>['command'];
+
+/** Input is sent every control tick. */
+const INPUT_PERIOD_MS = 1000 / 30;
+/** Default torque limit (DESIGN.md) when the settings do not say. */
+const DEFAULT_TORQUE_MAX_NM = 3;
+
+export function poseOf(t: TickRecord): Pose {
+  return {
+    x_m: t.car.x_m,
+    y_m: t.car.y_m,
+    heading_rad: t.car.heading_rad,
+    wheel_angle_rad: t.wheel.angle_rad,
+    hand_angle_rad: t.input.hand_angle_rad ?? null,
+    expert_angle_rad: t.expert_angle_rad ?? null,
+    guidance_torque_nm: t.wheel.guidance_torque_nm,
+    speed_mps: t.car.speed_mps,
+  };
+}
+
+export function torqueMaxOf(settings: unknown): number {
+  const v = (settings as { guidance?: { envelope?: { torque_max_nm?: unknown } } } | null)?.guidance?.envelope?.torque_max_nm;
+  return typeof v === 'number' && v > 0 ? v : DEFAULT_TORQUE_MAX_NM;
+}
+
+export async function sessionView(root: HTMLElement, id: string): Promise<Cleanup | void> {
+  let info: SessionInfo;
+  try {
+    info = await api<SessionInfo>(`/api/sessions/${encodeURIComponent(id)}`);
+  } catch (e) {
+    root.append(h('h1', null, 'Drive'), errorBox(`Could not open session ${id}: ${errorText(e)}`), h('p', null, h('a', { href: '#/drive' }, 'Set up a new session')));
+    return;
+  }
+  if (!info.live || info.state === 'finished' || info.state === 'aborted') {
+    root.append(h('h1', null, 'Drive'), h('p', null, `This session is ${info.state}. `, h('a', { href: `#/sessions/${id}` }, 'Open its review'), ' or ', h('a', { href: '#/drive' }, 'drive a new one'), '.'));
+    return;
+  }
+  let course: CourseDef;
+  try {
+    course = await resolveCourse(info.course, info.settings);
+  } catch (e) {
+    root.append(errorBox(`Could not load the course: ${errorText(e)}`));
+    return;
+  }
+  const torqueMax = torqueMaxOf(info.settings);
+
+  // --- DOM
+  const sceneCanvas = h('canvas', { class: 'scene', 'aria-label': 'top-down view of the course and the car' });
+  const wheelCanvas = h('canvas', { class: 'wheel-canvas', 'aria-label': 'steering wheel' });
+  const hud = new Hud(modeLabel(info));
+  const conn = h('span', { class: 'conn connecting', 'data-conn': 'connecting' }, 'connecting…');
+  const btn = (label: string, cls: string, command: ControlCommand) =>
+    h('button', { type: 'button', class: cls, 'data-command': command, onclick: () => control(command) }, label);
+  const startBtn = btn('Start', 'primary', 'start');
+  const pauseBtn = btn('Pause', '', 'pause');
+  const resetBtn = btn('Reset', '', 'reset');
+  const finishBtn = btn('Finish', 'danger', 'finish');
+  const handsOff = h('input', { type: 'checkbox', name: 'hands_off' });
+  const source = h('span', { class: 'badge', 'data-k': 'source' }, 'keyboard');
+  const messages = h('div', { class: 'toast' });
+  const read = new WheelReadouts(true);
+
+  const pad = gamepadPanel((p, s) => controls.useGamepad(p.index, s));
+
+  root.append(
+    h('div', { class: 'controls' },
+      h('strong', null, `${info.trainee} · ${info.course}`),
+      startBtn, pauseBtn, resetBtn, finishBtn,
+      h('label', { style: 'flex-direction:row;align-items:center' }, handsOff, ' hands off (H)'),
+      h('span', null, 'steering: ', source),
+      conn,
+      h('a', { href: `#/live/${id}`, target: '_blank', class: 'muted' }, 'viewer link'),
+    ),
+    h('div', { class: 'drive' },
+      h('div', { class: 'scene-wrap' }, sceneCanvas, hud.el, hud.banner),
+      h('div', { class: 'side' },
+        h('div', { class: 'card' }, wheelCanvas,
+          wheelLegend(),
+          read.el,
+        ),
+        pad.el,
+      ),
+    ),
+    messages,
+  );
+
+  const scene = new SceneRenderer(sceneCanvas, course);
+  const wheel = new WheelRenderer(wheelCanvas);
+  const interp = new FrameInterpolator();
+  const controls = new DriverControls();
+  let latest: TickRecord | null = null;
+  let sessionState: string = info.state;
+  let ended = false;
+  let connected = false;
+  let rumbleRequests = 0;
+
+  const say = (text: string) => {
+    const el = errorBox(text);
+    messages.append(el);
+    setTimeout(() => el.remove(), 6000);
+  };
+
+  const setState = (s: string, reason?: string | null) => {
+    sessionState = s;
+    startBtn.disabled = ended || s === 'running';
+    pauseBtn.disabled = ended || s !== 'running';
+    resetBtn.disabled = ended;
+    finishBtn.disabled = ended;
+    root.dataset.sessionState = s;
+    if (ended) hud.setBanner('Finished');
+    else if (s === 'running') hud.setBanner(null);
+    else if (s === 'paused') hud.setBanner('Paused', reason === 'watchdog' ? 'no input from this browser for a moment: press Start to go on' : reason ?? 'press Start or Space to go on');
+    else hud.setBanner('Ready', 'press Start or Space, then steer');
+  };
+  setState(sessionState);
+
+  const onEvents = (events: RunEvent[]) => {
+    for (const ev of events) {
+      if (ev.kind === 'cone_hit') scene.markHit(ev.cone);
+    }
+  };
+
+  const onSummary = (summary: SummaryRecord) => {
+    ended = true;
+    setState('finished');
+    sock.close('session finished');
+    document.body.append(summaryDialog(id, summary));
+  };
+
+  const sock = new ReconnectingSocket(() => wsUrl(`/api/sessions/${encodeURIComponent(id)}/ws`), {
+    onState: (s: ConnState) => {
+      connected = s.kind === 'open';
+      conn.className = `conn ${s.kind}`;
+      conn.dataset.conn = s.kind;
+      conn.textContent = ended && s.kind === 'closed' ? 'session over' : connLabel(s);
+      // After a few failed reconnects, ask whether the session still exists:
+      // a server restart ends live sessions, and retrying would never help.
+      if (!ended && s.kind === 'waiting') hud.setBanner('Reconnecting…', connLabel(s));
+      else if (!ended && s.kind === 'open') setState(sessionState);
+      if (s.kind === 'waiting' && (s.attempt === 1 || s.attempt % 3 === 0) && !ended) void checkStillLive();
+    },
+    onMessage: (raw: unknown) => {
+      const msg = raw as ServerMsg;
+      switch (msg.type) {
+        case 'state': {
+          const t = msg.tick;
+          if (latest && t.time_s < latest.time_s) scene.reset(); // reset: time went back
+          latest = t;
+          interp.push(t.time_s, poseOf(t), performance.now());
+          onEvents(t.events);
+          hud.update({ speed_mps: t.car.speed_mps, speed_command_mps: t.input.speed_command_mps, lap_time_s: msg.lap_time_s, cones_hit: msg.cones_hit, authority: t.authority });
+          if (msg.session_state !== sessionState) setState(msg.session_state);
+          break;
+        }
+        case 'status':
+          setState(msg.session_state, msg.reason);
+          break;
+        case 'summary':
+          onSummary(msg.summary);
+          break;
+        case 'error':
+          say(`Server: ${msg.message} (${msg.code})`);
+          break;
+        default:
+          break;
+      }
+    },
+  });
+
+  let checking = false;
+  async function checkStillLive(): Promise<void> {
+    if (checking || ended) return;
+    checking = true;
+    const g = await sessionGone(id);
+    checking = false;
+    if (!g?.gone || ended) return;
+    ended = true;
+    sock.close(g.why);
+    setState(g.state ?? 'aborted');
+    hud.setBanner('Session over', g.why);
+    messages.append(h('p', { class: 'error', role: 'alert' }, `${g.why} (the server was restarted, or the session ended while you were away). `,
+      h('a', { href: `#/sessions/${id}` }, 'Open its review'), ' or ', h('a', { href: '#/drive' }, 'start a new one'), '.'));
+  }
+
+  function control(command: ControlCommand): void {
+    const msg: ClientMsg = { type: 'control', command };
+    if (!sock.send(msg)) say('Not connected to the server: the command was not sent.');
+    if (command === 'reset') {
+      scene.reset();
+      interp.clear();
+    }
+  }
+
+  // --- input: keyboard, pointer, gamepad
+  const isTyping = (t: EventTarget | null) => t instanceof HTMLInputElement || t instanceof HTMLSelectElement || t instanceof HTMLTextAreaElement;
+  const onKeyDown = (e: KeyboardEvent) => {
+    if (isTyping(e.target) || e.repeat && !e.code.startsWith('Arrow')) return;
+    if (e.code === 'Space') {
+      e.preventDefault();
+      control(sessionState === 'running' ? 'pause' : 'start');
+      return;
+    }
+    if (e.code === 'KeyH') {
+      handsOff.checked = !handsOff.checked;
+      controls.setHandsOff(handsOff.checked);
+      return;
+    }
+    if (controls.keyDown(e.code)) {
+      e.preventDefault();
+      if (handsOff.checked && (e.code === 'ArrowLeft' || e.code === 'ArrowRight' || e.code === 'KeyA' || e.code === 'KeyD')) handsOff.checked = false;
+    }
+  };
+  const onKeyUp = (e: KeyboardEvent) => controls.keyUp(e.code);
+  const onBlur = () => controls.releaseAll();
+  window.addEventListener('keydown', onKeyDown);
+  window.addEventListener('keyup', onKeyUp);
+  window.addEventListener('blur', onBlur);
+  handsOff.addEventListener('change', () => controls.setHandsOff(handsOff.checked));
+
+  // Dragging the wheel: the hand follows the pointer, unwrapped so it can turn past ±180°.
+  let drag: { last: number; angle: number } | null = null;
+  wheelCanvas.addEventListener('pointerdown', (e) => {
+    wheelCanvas.setPointerCapture(e.pointerId);
+    const a = wheel.pointerAngle(e.offsetX, e.offsetY);
+    drag = { last: a, angle: latest?.input.hand_angle_rad ?? latest?.wheel.angle_rad ?? controls.handAngle };
+    handsOff.checked = false;
+    controls.setPointerAngle(drag.angle);
+  });
+  wheelCanvas.addEventListener('pointermove', (e) => {
+    if (!drag) return;
+    const a = wheel.pointerAngle(e.offsetX, e.offsetY);
+    let d = a - drag.last;
+    if (d > Math.PI) d -= 2 * Math.PI;
+    if (d < -Math.PI) d += 2 * Math.PI;
+    drag.last = a;
+    drag.angle += d;
+    controls.setPointerAngle(drag.angle);
+  });
+  const endDrag = () => (drag = null);
+  wheelCanvas.addEventListener('pointerup', endDrag);
+  wheelCanvas.addEventListener('pointercancel', endDrag);
+  wheelCanvas.addEventListener('dblclick', () => controls.setPointerAngle(0));
+
+  // Use a saved calibration for the first pad.
+  const first = connectedPads()[0];
+  if (first) {
+    const { setup, calibrated } = setupFor(first);
+    if (calibrated) controls.useGamepad(first.index, setup);
+    else controls.gamepad = setup;
+  }
+
+  let lastInput = performance.now();
+  const inputTimer = setInterval(() => {
+    const now = performance.now();
+    const dt = Math.min(0.1, (now - lastInput) / 1000);
+    lastInput = now;
+    const pads = navigator.getGamepads ? Array.from(navigator.getGamepads()) : [];
+    controls.update(dt, pads);
+    source.textContent = controls.source.replace('_', ' ');
+    if (connected && !ended) sock.send(controls.message());
+    // Haptics: rumble with the size of the guidance torque while running.
+    if (latest && sessionState === 'running' && controls.gamepadIndex != null) {
+      const padNow = pads[controls.gamepadIndex];
+      const effect = rumbleFor(latest.wheel.guidance_torque_nm, torqueMax);
+      if (padNow?.vibrationActuator && effect) {
+        rumbleRequests++;
+        wheelCanvas.dataset.rumble = String(rumbleRequests);
+        padNow.vibrationActuator.playEffect('dual-rumble', effect).catch(() => undefined);
+      }
+    }
+    read.throttle.textContent = fmt(controls.throttle, 2);
+    read.brake.textContent = fmt(controls.brake, 2);
+  }, INPUT_PERIOD_MS);
+
+  // --- drawing at the display rate
+  // Drawing rate and how many of the frames showed a new pose (interpolated
+  // between the 30 Hz state frames), per second, for tests and tooling.
+  let raf = 0;
+  let fpsWindow = { t0: performance.now(), frames: 0, poses: 0, lastX: NaN };
+  const frame = () => {
+    raf = requestAnimationFrame(frame);
+    const now = performance.now();
+    const pose = interp.sample(now);
+    fpsWindow.frames++;
+    if (pose && pose.x_m !== fpsWindow.lastX) {
+      fpsWindow.poses++;
+      fpsWindow.lastX = pose.x_m;
+    }
+    if (now - fpsWindow.t0 >= 1000) {
+      const s = (now - fpsWindow.t0) / 1000;
+      sceneCanvas.dataset.fps = (fpsWindow.frames / s).toFixed(0);
+      sceneCanvas.dataset.posesPerS = (fpsWindow.poses / s).toFixed(0);
+      fpsWindow = { t0: now, frames: 0, poses: 0, lastX: fpsWindow.lastX };
+    }
+    scene.draw(pose, latest?.car.road_wheel_angle_rad ?? 0);
+    const hand = pose?.hand_angle_rad ?? null;
+    const v = {
+      wheel_angle_rad: pose?.wheel_angle_rad ?? 0,
+      hand_angle_rad: controls.source === 'hands_off' ? null : hand,
+      expert_angle_rad: pose?.expert_angle_rad ?? null,
+      guidance_torque_nm: pose?.guidance_torque_nm ?? 0,
+      torque_max_nm: torqueMax,
+    };
+    wheel.draw(v);
+    wheelCanvas.dataset.wheelDeg = degFromRad(v.wheel_angle_rad).toFixed(1);
+    wheelCanvas.dataset.torqueNm = v.guidance_torque_nm.toFixed(3);
+    if (pose) {
+      sceneCanvas.dataset.carX = pose.x_m.toFixed(2);
+      sceneCanvas.dataset.carY = pose.y_m.toFixed(2);
+    }
+    read.update({ ...v, hand_angle_rad: hand });
+  };
+  raf = requestAnimationFrame(frame);
+
+  return () => {
+    cancelAnimationFrame(raf);
+    clearInterval(inputTimer);
+    window.removeEventListener('keydown', onKeyDown);
+    window.removeEventListener('keyup', onKeyUp);
+    window.removeEventListener('blur', onBlur);
+    pad.dispose();
+    sock.close('left the page');
+    document.querySelectorAll('dialog.summary').forEach((d) => d.remove());
+  };
+}
