@@ -252,8 +252,11 @@ def test_watchdog_over_the_wire(server):
             k = await drive(ws, 1.0, frames)
             t_stop = time.monotonic()
             seen = []
-            while time.monotonic() - t_stop < 1.0:
-                f = await recv_json(ws)
+            while (left := 1.0 - (time.monotonic() - t_stop)) > 0:
+                try:
+                    f = await recv_json(ws, timeout=left)
+                except asyncio.TimeoutError:
+                    break
                 if f["type"] == "status":
                     seen.append((f["reason"], time.monotonic() - t_stop))
             reasons = [r for r, _ in seen]
@@ -335,7 +338,7 @@ def test_sigterm_finishes_recordings_and_closes_sockets(server):
             with pytest.raises(ConnectionClosed) as closed:
                 while True:
                     await recv_json(ws)
-            assert closed.value.rcvd.code == 1000 and "aborted" in closed.value.rcvd.reason
+            assert closed.value.rcvd.code == 1001 and "aborted" in closed.value.rcvd.reason
 
     asyncio.run(session())
     assert server.proc.wait(timeout=30) == 0

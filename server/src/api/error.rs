@@ -53,6 +53,9 @@ pub enum ApiError {
     /// The server is shutting down.
     #[error("the server is shutting down")]
     ShuttingDown,
+    /// A WebSocket route called without a valid upgrade.
+    #[error("this route is a WebSocket: {0}")]
+    UpgradeRequired(String),
     /// The request took longer than the server allows.
     #[error("the request took too long")]
     Timeout,
@@ -76,6 +79,7 @@ impl ApiError {
             ApiError::PayloadTooLarge(_) => "payload_too_large",
             ApiError::ShuttingDown => "shutting_down",
             ApiError::Timeout => "timeout",
+            ApiError::UpgradeRequired(_) => "upgrade_required",
             ApiError::Internal(_) => "internal",
         }
     }
@@ -91,6 +95,7 @@ impl ApiError {
             ApiError::PayloadTooLarge(_) => StatusCode::PAYLOAD_TOO_LARGE,
             ApiError::ShuttingDown => StatusCode::SERVICE_UNAVAILABLE,
             ApiError::Timeout => StatusCode::REQUEST_TIMEOUT,
+            ApiError::UpgradeRequired(_) => StatusCode::UPGRADE_REQUIRED,
             ApiError::Internal(_) => StatusCode::INTERNAL_SERVER_ERROR,
         }
     }

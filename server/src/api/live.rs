@@ -47,6 +47,8 @@ pub struct Snapshot {
     pub state: SessionState,
     /// The latest state frame, encoded once for every receiver.
     pub frame: Option<Utf8Bytes>,
+    /// Why the session ended, once it has.
+    pub ended: Option<&'static str>,
 }
 
 /// The handle of a live session, shared by the hub and its connections.
@@ -77,6 +79,7 @@ impl LiveSession {
         let (snap_tx, snap_rx) = watch::channel(Snapshot {
             state: SessionState::Created,
             frame: None,
+            ended: None,
         });
         let (notice_tx, _) = broadcast::channel(NOTICE_QUEUE);
         let live = Arc::new(Self {
@@ -151,13 +154,17 @@ fn publish(ch: &LoopChannels, driving: &mut Driving, frame: Option<Utf8Bytes>) {
         let _ = ch.notices.send(n);
     }
     let state = driving.state();
+    // Receivers are woken for new frames only (state changes reach them as
+    // notices); the state is updated for `GET` either way.
     ch.snapshot.send_if_modified(|s| {
-        let changed = s.state != state || frame.is_some();
         s.state = state;
-        if let Some(f) = &frame {
-            s.frame = Some(f.clone());
+        match &frame {
+            Some(f) => {
+                s.frame = Some(f.clone());
+                true
+            }
+            None => false,
         }
-        changed
     });
 }
 
@@ -215,6 +222,11 @@ pub async fn run_loop(
         Err(e) => tracing::error!(session = %id, "indexing the finished session: {e}"),
     }
     publish(&ch, &mut driving, None);
+    // Not a new frame: receivers learn of it when the sender drops.
+    ch.snapshot.send_if_modified(|s| {
+        s.ended = Some(reason);
+        false
+    });
     tracing::info!(session = %id, state = state.name(), reason, ticks = summary.ticks, "session ended");
     Ended {
         state,

@@ -8,6 +8,7 @@
 
 use std::sync::Arc;
 
+use axum::extract::ws::rejection::WebSocketUpgradeRejection;
 use axum::extract::ws::{CloseFrame, Message, Utf8Bytes, WebSocket, WebSocketUpgrade};
 use axum::extract::{Path, Query, State};
 use axum::http::HeaderMap;
@@ -109,7 +110,7 @@ pub async fn upgrade(
     Path(p): Path<IdPath>,
     Query(q): Query<WsQuery>,
     headers: HeaderMap,
-    ws: WebSocketUpgrade,
+    ws: Result<WebSocketUpgrade, WebSocketUpgradeRejection>,
 ) -> ApiResult<Response> {
     let id = p.parse()?;
     origin_allowed(&headers, &state.config.limits.allowed_origins)?;
@@ -117,6 +118,11 @@ pub async fn upgrade(
     let live = state.hub.get(id).ok_or_else(|| {
         ApiError::Conflict(format!("session {id} is not live (state {})", row.state))
     })?;
+    // Access is decided before the upgrade is looked at.
+    let ws = match ws {
+        Ok(ws) => ws,
+        Err(rejection) => return Err(ApiError::UpgradeRequired(rejection.body_text())),
+    };
     let wants_viewer = q.role.as_deref() == Some("viewer");
     let role = if wants_viewer || caller.name != live.owner {
         if !caller.is_instructor() {
@@ -226,7 +232,23 @@ pub async fn serve_connection<Tx, Rx, E>(
             },
             changed = frames.changed() => {
                 if changed.is_err() {
-                    closing = Some((CLOSE_GOING_AWAY, "session loop ended".into()));
+                    // The loop is gone: pass on its last notices, then say why.
+                    while let Ok(n) = notices.try_recv() {
+                        if tx.send(WsOut::Text(n.0)).await.is_err() {
+                            break;
+                        }
+                    }
+                    let snap = frames.borrow();
+                    closing = Some(match snap.ended {
+                        Some("shutdown") => (
+                            CLOSE_GOING_AWAY,
+                            format!("server shutting down; session {}", snap.state.name()),
+                        ),
+                        reason => (
+                            CLOSE_NORMAL,
+                            format!("session {} ({})", snap.state.name(), reason.unwrap_or("ended")),
+                        ),
+                    });
                     None
                 } else {
                     frames.borrow_and_update().frame.clone()
