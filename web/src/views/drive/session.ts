@@ -23,6 +23,14 @@ import { summaryDialog } from './summary';
 
 type ControlCommand = Extract<ClientMsg, { type: 'control' }>['command'];
 
+/** Why the session paused, in words (the `reason` of a status frame). */
+const PAUSE_REASONS: Record<string, string> = {
+  pause: 'press Start or Space to go on',
+  watchdog: 'no input from this browser for half a second (tab in the background?): press Start to go on',
+  disconnected: 'the connection dropped: press Start to go on',
+  resumed: 'press Start or Space to go on',
+};
+
 /** Input is sent every control tick. */
 const INPUT_PERIOD_MS = 1000 / 30;
 /** Default torque limit (DESIGN.md) when the settings do not say. */
@@ -132,7 +140,7 @@ export async function sessionView(root: HTMLElement, id: string): Promise<Cleanu
     root.dataset.sessionState = s;
     if (ended) hud.setBanner('Finished');
     else if (s === 'running') hud.setBanner(null);
-    else if (s === 'paused') hud.setBanner('Paused', reason === 'watchdog' ? 'no input from this browser for a moment: press Start to go on' : reason ?? 'press Start or Space to go on');
+    else if (s === 'paused') hud.setBanner('Paused', PAUSE_REASONS[reason ?? ''] ?? 'press Start or Space to go on');
     else hud.setBanner('Ready', 'press Start or Space, then steer');
   };
   setState(sessionState);
@@ -156,10 +164,10 @@ export async function sessionView(root: HTMLElement, id: string): Promise<Cleanu
       conn.className = `conn ${s.kind}`;
       conn.dataset.conn = s.kind;
       conn.textContent = ended && s.kind === 'closed' ? 'session over' : connLabel(s);
-      // After a few failed reconnects, ask whether the session still exists:
-      // a server restart ends live sessions, and retrying would never help.
       if (!ended && s.kind === 'waiting') hud.setBanner('Reconnecting…', connLabel(s));
       else if (!ended && s.kind === 'open') setState(sessionState);
+      // While reconnecting, ask whether the session still exists: a server
+      // restart ends live sessions, and retrying would never help.
       if (s.kind === 'waiting' && (s.attempt === 1 || s.attempt % 3 === 0) && !ended) void checkStillLive();
     },
     onMessage: (raw: unknown) => {
