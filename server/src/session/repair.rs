@@ -36,6 +36,12 @@ pub enum RepairError {
         /// The reader's error.
         source: mcap::McapError,
     },
+    /// Not a single complete message in it.
+    #[error("{path}: no complete message to keep")]
+    Empty {
+        /// The file.
+        path: PathBuf,
+    },
     /// Writing the repaired file failed.
     #[error("writing {path}: {source}")]
     Write {
@@ -83,7 +89,15 @@ pub fn repair(damaged: &Path, out: &Path) -> Result<Repaired, RepairError> {
     let mut channels: BTreeMap<u16, Arc<mcap::Channel<'static>>> = BTreeMap::new();
     let mut kept = Vec::new();
     // The stream ends with an error where the file was cut: keep what came before.
-    for message in stream.map_while(Result::ok) {
+    let mut first_error = None;
+    let messages = stream.map_while(|m| match m {
+        Ok(m) => Some(m),
+        Err(e) => {
+            first_error = Some(e);
+            None
+        }
+    });
+    for message in messages {
         let channel = channels
             .entry(message.channel.id)
             .or_insert_with(|| Arc::new(owned_channel(&message.channel)))
@@ -94,6 +108,14 @@ pub fn repair(damaged: &Path, out: &Path) -> Result<Repaired, RepairError> {
             log_time: message.log_time,
             publish_time: message.publish_time,
             data: message.data.into_owned(),
+        });
+    }
+    if kept.is_empty() {
+        return Err(match first_error {
+            Some(source) => not_mcap(source),
+            None => RepairError::Empty {
+                path: damaged.to_owned(),
+            },
         });
     }
     let decode = |topic: &'static str| kept.iter().filter(move |k| k.channel.topic == topic);
@@ -244,4 +266,128 @@ pub fn summary_of(all: &[TickRecord], meta: Option<&MetaRecord>) -> SummaryRecor
         metrics: BTreeMap::from([("repaired".to_owned(), 1.0)]),
     };
     with_metrics(summary, &trial_metrics(ticks, completed))
+}
+
+#[cfg(test)]
+mod tests {
+    use std::io::{Cursor, Seek, SeekFrom};
+    use std::sync::{Arc, Mutex};
+
+    use super::*;
+    use crate::expert::styles;
+    use crate::session::batch::{ExpertChoice, GuidanceChoice, SpeedSpec, TrialMode, TrialPlan};
+    use crate::session::reader::read_ticks;
+    use crate::session::recorder::{FLUSH_EVERY_TICKS, Recorder};
+    use crate::sim::course::Course;
+
+    /// A file whose bytes can be copied while the recorder still holds it:
+    /// what a killed process leaves on disk.
+    #[derive(Clone, Default)]
+    struct Shared(Arc<Mutex<Cursor<Vec<u8>>>>);
+
+    impl Write for Shared {
+        fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+            self.0
+                .lock()
+                .map_err(|_| std::io::ErrorKind::Other)?
+                .write(buf)
+        }
+        fn flush(&mut self) -> std::io::Result<()> {
+            Ok(())
+        }
+    }
+
+    impl Seek for Shared {
+        fn seek(&mut self, pos: SeekFrom) -> std::io::Result<u64> {
+            self.0
+                .lock()
+                .map_err(|_| std::io::ErrorKind::Other)?
+                .seek(pos)
+        }
+    }
+
+    /// The bytes on disk after `ticks` ticks of a d1 autopilot run.
+    fn crashed_after(ticks: u64) -> Vec<u8> {
+        let course = Course::default_slalom().unwrap_or_else(|e| panic!("{e}"));
+        let plan = TrialPlan {
+            mode: TrialMode::Autopilot,
+            course,
+            speed: SpeedSpec::Constant { kmh: 40.0 },
+            expert: ExpertChoice::Synthetic(styles::expert(0)),
+            driver: styles::novice(),
+            guidance: GuidanceChoice::Fixed,
+            seed: 4,
+        };
+        let mut session = plan.session(0).unwrap_or_else(|e| panic!("{e}"));
+        let file = Shared::default();
+        let mut rec = Recorder::new(file.clone()).unwrap_or_else(|e| panic!("{e}"));
+        rec.meta(SimTime::default(), &session.meta())
+            .unwrap_or_else(|e| panic!("{e}"));
+        for _ in 0..ticks {
+            let t = session.step();
+            rec.tick(SimTime::from_ticks(t.tick), &t)
+                .unwrap_or_else(|e| panic!("{e}"));
+        }
+        let bytes = file
+            .0
+            .lock()
+            .map(|c| c.get_ref().clone())
+            .unwrap_or_default();
+        std::mem::forget(rec); // a killed process runs no destructor
+        bytes
+    }
+
+    fn repaired_ticks(bytes: &[u8]) -> Result<(Vec<u64>, Repaired), RepairError> {
+        let dir = tempfile::tempdir().map_err(|source| RepairError::Io {
+            path: PathBuf::new(),
+            source,
+        })?;
+        let (damaged, out) = (dir.path().join("a.mcap.partial"), dir.path().join("a.mcap"));
+        std::fs::write(&damaged, bytes).map_err(|source| RepairError::Io {
+            path: damaged.clone(),
+            source,
+        })?;
+        let r = repair(&damaged, &out)?;
+        let ticks: Vec<TickRecord> =
+            read_ticks(&out).unwrap_or_else(|e| panic!("repaired file unreadable: {e}"));
+        let summary: Vec<SummaryRecord> = crate::session::reader::read_topic(&out, topics::SUMMARY)
+            .unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(summary.len(), 1);
+        assert_eq!(summary[0], r.summary);
+        Ok((ticks.iter().map(|t| t.tick).collect(), r))
+    }
+
+    #[test]
+    fn every_flushed_tick_survives_a_kill() -> Result<(), RepairError> {
+        let flush = FLUSH_EVERY_TICKS;
+        let bytes = crashed_after(3 * flush + 10);
+        let (ticks, r) = repaired_ticks(&bytes)?;
+        // Three flushed chunks; the ten ticks of the open chunk were in memory.
+        assert_eq!(ticks, (0..3 * flush).collect::<Vec<_>>());
+        assert!(r.meta.is_some());
+        assert_eq!(r.summary.ticks, 3 * flush);
+        assert_eq!(r.summary.metrics.get("repaired"), Some(&1.0));
+        assert!(!r.summary.completed);
+        Ok(())
+    }
+
+    #[test]
+    fn a_chunk_cut_in_the_middle_is_dropped_whole() -> Result<(), RepairError> {
+        let flush = FLUSH_EVERY_TICKS;
+        let full = crashed_after(3 * flush);
+        let two = crashed_after(2 * flush).len();
+        // Cut halfway through the third chunk.
+        let cut = &full[..(two + (full.len() - two) / 2)];
+        let (ticks, _) = repaired_ticks(cut)?;
+        assert_eq!(ticks, (0..2 * flush).collect::<Vec<_>>());
+        Ok(())
+    }
+
+    #[test]
+    fn not_an_mcap_file_is_an_error() {
+        assert!(matches!(
+            repaired_ticks(b"hello"),
+            Err(RepairError::NotMcap { .. })
+        ));
+    }
 }
