@@ -17,6 +17,9 @@ use tokio_tungstenite::tungstenite::Message;
 
 type BoxError = Box<dyn std::error::Error + Send + Sync>;
 
+/// Inputs per lap: 12 s, well before the slalom's finish at this speed.
+const LAP_TICKS: u64 = 360;
+
 struct Args {
     url: String,
     pid: u32,
@@ -151,6 +154,14 @@ async fn driver(ws_url: String, stop: Instant) -> Result<u64, BoxError> {
             format!(r#"{{"type":"input","hand_angle_rad":{angle:.5},"throttle":0.3,"brake":0}}"#);
         tx.send(Message::text(msg)).await?;
         k += 1;
+        if k % LAP_TICKS == 0 {
+            // Back to the start line before the car reaches the finish
+            // (which would end the session), like a trainee's next lap.
+            tx.send(Message::text(r#"{"type":"control","command":"reset"}"#))
+                .await?;
+            tx.send(Message::text(r#"{"type":"control","command":"start"}"#))
+                .await?;
+        }
     }
     tx.send(Message::text(r#"{"type":"control","command":"finish"}"#))
         .await?;

@@ -252,7 +252,7 @@ def test_watchdog_over_the_wire(server):
             k = await drive(ws, 1.0, frames)
             t_stop = time.monotonic()
             seen = []
-            while (left := 1.0 - (time.monotonic() - t_stop)) > 0:
+            while (left := 1.5 - (time.monotonic() - t_stop)) > 0:
                 try:
                     f = await recv_json(ws, timeout=left)
                 except asyncio.TimeoutError:
@@ -261,7 +261,8 @@ def test_watchdog_over_the_wire(server):
                     seen.append((f["reason"], time.monotonic() - t_stop))
             reasons = [r for r, _ in seen]
             assert reasons[:2] == ["stale", "watchdog"], seen
-            assert 0.05 < seen[0][1] < 0.3 and 0.4 < seen[1][1] < 0.8, seen
+            # 100 ms and 500 ms, give or take a tick and the client's own delays.
+            assert 0.09 < seen[0][1] < 0.4 and 0.49 < seen[1][1] < 1.0, seen
             frames = []
             await drive(ws, 0.5, frames, k)
             assert any(f["type"] == "status" and f["reason"] == "resumed" for f in frames)
