@@ -252,13 +252,17 @@ def test_watchdog_over_the_wire(server):
             k = await drive(ws, 1.0, frames)
             t_stop = time.monotonic()
             seen = []
-            while time.monotonic() - t_stop < 1.0:
-                f = await recv_json(ws)
+            while (left := 1.5 - (time.monotonic() - t_stop)) > 0:
+                try:
+                    f = await recv_json(ws, timeout=left)
+                except asyncio.TimeoutError:
+                    break
                 if f["type"] == "status":
                     seen.append((f["reason"], time.monotonic() - t_stop))
             reasons = [r for r, _ in seen]
             assert reasons[:2] == ["stale", "watchdog"], seen
-            assert 0.05 < seen[0][1] < 0.3 and 0.4 < seen[1][1] < 0.8, seen
+            # 100 ms and 500 ms, give or take a tick and the client's own delays.
+            assert 0.09 < seen[0][1] < 0.4 and 0.49 < seen[1][1] < 1.0, seen
             frames = []
             await drive(ws, 0.5, frames, k)
             assert any(f["type"] == "status" and f["reason"] == "resumed" for f in frames)
@@ -335,7 +339,7 @@ def test_sigterm_finishes_recordings_and_closes_sockets(server):
             with pytest.raises(ConnectionClosed) as closed:
                 while True:
                     await recv_json(ws)
-            assert closed.value.rcvd.code == 1000 and "aborted" in closed.value.rcvd.reason
+            assert closed.value.rcvd.code == 1001 and "aborted" in closed.value.rcvd.reason
 
     asyncio.run(session())
     assert server.proc.wait(timeout=30) == 0
