@@ -5,8 +5,8 @@ mod course;
 mod dagger;
 mod dataset;
 mod eval_model;
-mod report;
 mod openapi;
+mod report;
 mod run;
 mod serve;
 

@@ -5,8 +5,8 @@
 
 use serde::Serialize;
 
-use crate::session::plan::{is_clean, mean};
 use crate::session::metrics::TrialMetrics;
+use crate::session::plan::{is_clean, mean};
 
 /// One driver's smoothness on one trace.
 #[derive(Debug, Clone, PartialEq, Serialize)]

@@ -26,11 +26,11 @@ use serde::Serialize;
 use crate::dataset::mix_seed;
 use crate::expert::styles;
 use crate::guidance::GuidanceConfig;
+use crate::session::messages::TickRecord;
+use crate::session::metrics::TrialMetrics;
 use crate::session::plan::{
     BatchError, BatchSummary, ExpertSource, GuidanceChoice, Mode, SpeedSource, TrialPlan, mean,
 };
-use crate::session::messages::TickRecord;
-use crate::session::metrics::TrialMetrics;
 use crate::session::trial::TrialOutcome;
 use crate::sim::course::Course;
 use crate::sim::plant::PlantParams;
