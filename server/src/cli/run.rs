@@ -143,19 +143,26 @@ fn speed_for(spec: &str) -> anyhow::Result<SpeedSpec> {
     Ok(speed)
 }
 
-/// Run it.
-pub fn run(args: RunArgs) -> anyhow::Result<()> {
-    let course = match &args.course {
+/// The course file given, or the built-in slalom.
+pub(crate) fn load_course(path: Option<&PathBuf>) -> anyhow::Result<Course> {
+    Ok(match path {
         Some(path) => {
             Course::load(path).with_context(|| format!("loading course {}", path.display()))?
         }
         None => Course::default_slalom()?,
-    };
+    })
+}
+
+/// The CNN model, checked and optimised.
+pub(crate) fn load_model(path: &std::path::Path) -> anyhow::Result<Arc<CnnModel>> {
+    CnnModel::load(path).with_context(|| format!("loading model {}", path.display()))
+}
+
+/// Run it.
+pub fn run(args: RunArgs) -> anyhow::Result<()> {
+    let course = load_course(args.course.as_ref())?;
     let model: Option<Arc<CnnModel>> = if args.expert == "cnn" {
-        Some(
-            CnnModel::load(&args.model)
-                .with_context(|| format!("loading model {}", args.model.display()))?,
-        )
+        Some(load_model(&args.model)?)
     } else {
         None
     };
