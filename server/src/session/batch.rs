@@ -59,6 +59,17 @@ pub enum GuidanceChoice {
     Fading,
 }
 
+impl GuidanceChoice {
+    /// Lower-case name for tables.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Off => "off",
+            Self::Fixed => "fixed",
+            Self::Fading => "fading",
+        }
+    }
+}
+
 /// The guidance of a trial: autopilot always gets full authority, a demo
 /// none, a trainee what was chosen.
 pub fn guidance_for(mode: TrialMode, choice: GuidanceChoice) -> GuidanceConfig {
@@ -230,28 +241,32 @@ pub struct BatchSummary {
     pub total_cones_hit: u32,
 }
 
-fn mean<'a>(m: &'a [TrialMetrics], f: impl Fn(&'a TrialMetrics) -> f64) -> f64 {
-    if m.is_empty() {
-        0.0
-    } else {
-        m.iter().map(f).sum::<f64>() / m.len() as f64
-    }
+/// A clean trial: completed, no cone touched, no set area entered.
+pub fn is_clean(m: &TrialMetrics) -> bool {
+    m.completed && m.cones_hit == 0 && m.sets_entered == 0
+}
+
+/// Mean of the values, 0 for none.
+pub fn mean(xs: impl Iterator<Item = f64>) -> f64 {
+    let (s, n) = xs.fold((0.0, 0usize), |(s, n), x| (s + x, n + 1));
+    if n == 0 { 0.0 } else { s / n as f64 }
 }
 
 impl BatchSummary {
     /// Aggregate the trials' metrics.
-    pub fn of(trials: &[TrialMetrics]) -> Self {
-        let ok = |m: &&TrialMetrics| m.completed && m.cones_hit == 0 && m.sets_entered == 0;
-        let cone_free = trials.iter().filter(ok).count();
+    pub fn of<M: std::borrow::Borrow<TrialMetrics>>(trials: &[M]) -> Self {
+        let trials: Vec<&TrialMetrics> = trials.iter().map(|m| m.borrow()).collect();
+        let cone_free = trials.iter().filter(|m| is_clean(m)).count();
+        let avg = |f: fn(&TrialMetrics) -> f64| mean(trials.iter().map(|m| f(m)));
         Self {
             success_rate: cone_free as f64 / trials.len().max(1) as f64,
             completed: trials.iter().filter(|m| m.completed).count(),
             cone_free,
-            mean_peak_wheel_angle_deg: mean(trials, |m| m.peak_wheel_angle_deg),
-            mean_rms_steering_rate_degps: mean(trials, |m| m.rms_steering_rate_degps),
-            mean_reversal_rate_per_min: mean(trials, |m| m.reversal_rate_per_min),
-            mean_peak_lateral_accel_mps2: mean(trials, |m| m.peak_lateral_accel_mps2),
-            mean_rms_error_vs_expert_deg: mean(trials, |m| m.rms_error_vs_expert_deg),
+            mean_peak_wheel_angle_deg: avg(|m| m.peak_wheel_angle_deg),
+            mean_rms_steering_rate_degps: avg(|m| m.rms_steering_rate_degps),
+            mean_reversal_rate_per_min: avg(|m| m.reversal_rate_per_min),
+            mean_peak_lateral_accel_mps2: avg(|m| m.peak_lateral_accel_mps2),
+            mean_rms_error_vs_expert_deg: avg(|m| m.rms_error_vs_expert_deg),
             total_cones_hit: trials.iter().map(|m| m.cones_hit).sum(),
         }
     }

@@ -17,66 +17,20 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use serde::Serialize;
 
 use super::live::{Pilot, Session, SessionSetup, SpeedControl};
-use super::metrics::TrialMetrics;
 use super::recorder::{RecordError, Recorder};
 use super::trial::{MAX_TRIAL_S, TrialOutcome, run_trial};
 use crate::expert::cnn::{CnnExpert, CnnModel};
 use crate::expert::driver::{DriverParams, HumanDriver};
 use crate::expert::{Expert, ExpertError};
-use crate::guidance::{AuthorityMode, FadingParams, GuidanceConfig, GuidanceConfigError};
+use crate::guidance::{GuidanceConfig, GuidanceConfigError};
 use crate::sim::course::Course;
 use crate::sim::plant::PlantParams;
 use crate::sim::speed_profile::{RandomProfileSpec, SpeedProfile};
 
-/// Who drives.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Mode {
-    /// Hands off: the expert + PD guidance steer alone.
-    Autopilot,
-    /// A simulated trainee drives with guidance.
-    Trainee,
-    /// A synthetic driver drives without guidance.
-    Demo,
-}
-
-impl Mode {
-    /// The name recorded in the session's meta record.
-    pub fn name(self) -> &'static str {
-        match self {
-            Self::Autopilot => "autopilot",
-            Self::Trainee => "trainee",
-            Self::Demo => "demo",
-        }
-    }
-}
-
-/// Guidance authority of trainee trials (autopilot is always fixed at 1,
-/// demo always off).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum GuidanceChoice {
-    /// No guidance torque.
-    Off,
-    /// Full, constant authority.
-    Fixed,
-    /// Performance-based fading.
-    Fading,
-}
-
-impl GuidanceChoice {
-    /// Lower-case name for tables.
-    pub fn name(self) -> &'static str {
-        match self {
-            Self::Off => "off",
-            Self::Fixed => "fixed",
-            Self::Fading => "fading",
-        }
-    }
-}
+use super::batch::guidance_for;
+pub use super::batch::{BatchSummary, GuidanceChoice, TrialMode as Mode, is_clean, mean};
 
 /// Where the desired angle θd comes from.
 #[derive(Debug, Clone)]
@@ -134,19 +88,7 @@ impl TrialPlan {
     /// paper's trials), a demo is the driver alone, a trainee gets the
     /// chosen authority.
     pub fn guidance_config(&self) -> GuidanceConfig {
-        let mode = match (self.mode, self.guidance) {
-            (Mode::Autopilot, _) | (Mode::Trainee, GuidanceChoice::Fixed) => {
-                AuthorityMode::Fixed { authority: 1.0 }
-            }
-            (Mode::Demo, _) | (Mode::Trainee, GuidanceChoice::Off) => AuthorityMode::Off,
-            (Mode::Trainee, GuidanceChoice::Fading) => {
-                AuthorityMode::Fading(FadingParams::default())
-            }
-        };
-        GuidanceConfig {
-            mode,
-            ..GuidanceConfig::default()
-        }
+        guidance_for(self.mode, self.guidance)
     }
 
     /// The speed profile of the trial with this seed.
@@ -245,63 +187,12 @@ pub fn default_threads() -> NonZeroUsize {
     std::thread::available_parallelism().unwrap_or(NonZeroUsize::MIN)
 }
 
-/// A clean trial: completed, no cone touched, no set area entered.
-pub fn is_clean(m: &TrialMetrics) -> bool {
-    m.completed && m.cones_hit == 0 && m.sets_entered == 0
-}
-
-/// Mean of the values, 0 for none.
-pub fn mean(xs: impl Iterator<Item = f64>) -> f64 {
-    let (s, n) = xs.fold((0.0, 0usize), |(s, n), x| (s + x, n + 1));
-    if n == 0 { 0.0 } else { s / n as f64 }
-}
-
-/// Success rate and means over a batch's trials.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct BatchSummary {
-    /// Share of clean trials ([`is_clean`]), 0 for no trials.
-    pub success_rate: f64,
-    /// Trials that crossed the finish line.
-    pub completed: usize,
-    /// Clean trials.
-    pub cone_free: usize,
-    /// Mean peak |wheel angle|, deg.
-    pub mean_peak_wheel_angle_deg: f64,
-    /// Mean RMS steering rate, deg/s.
-    pub mean_rms_steering_rate_degps: f64,
-    /// Mean steering reversal rate, per minute.
-    pub mean_reversal_rate_per_min: f64,
-    /// Mean peak |lateral acceleration|, m/s².
-    pub mean_peak_lateral_accel_mps2: f64,
-    /// Mean RMS error of the wheel angle against the expert, deg.
-    pub mean_rms_error_vs_expert_deg: f64,
-    /// Cones hit in all trials.
-    pub total_cones_hit: u32,
-}
-
-impl BatchSummary {
-    /// Summarise the trials' metrics.
-    pub fn of(metrics: &[&TrialMetrics]) -> Self {
-        let clean = metrics.iter().filter(|m| is_clean(m)).count();
-        let avg = |f: fn(&TrialMetrics) -> f64| mean(metrics.iter().map(|m| f(m)));
-        Self {
-            success_rate: clean as f64 / metrics.len().max(1) as f64,
-            completed: metrics.iter().filter(|m| m.completed).count(),
-            cone_free: clean,
-            mean_peak_wheel_angle_deg: avg(|m| m.peak_wheel_angle_deg),
-            mean_rms_steering_rate_degps: avg(|m| m.rms_steering_rate_degps),
-            mean_reversal_rate_per_min: avg(|m| m.reversal_rate_per_min),
-            mean_peak_lateral_accel_mps2: avg(|m| m.peak_lateral_accel_mps2),
-            mean_rms_error_vs_expert_deg: avg(|m| m.rms_error_vs_expert_deg),
-            total_cones_hit: metrics.iter().map(|m| m.cones_hit).sum(),
-        }
-    }
-}
-
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
     use crate::expert::styles;
+    use crate::guidance::AuthorityMode;
+    use crate::session::metrics::TrialMetrics;
 
     fn plan(mode: Mode) -> TrialPlan {
         TrialPlan {
@@ -398,6 +289,6 @@ pub(crate) mod tests {
             ..metrics(true, 0, 5.0, 1.0)
         };
         assert!(!is_clean(&entered) && is_clean(&clean));
-        assert_eq!(BatchSummary::of(&[]).success_rate, 0.0);
+        assert_eq!(BatchSummary::of::<&TrialMetrics>(&[]).success_rate, 0.0);
     }
 }
