@@ -14,15 +14,20 @@ use tract_onnx::prelude::*;
 use tract_onnx::tract_core::plan::eval;
 
 /// Runs per phase (warm-up is a tenth of it); `CNN_PROFILE_RUNS` overrides.
+/// `CNN_PROFILE_BATCH` sets the batch size (default 1).
 const DEFAULT_RUNS: usize = 20_000;
 
 fn main() -> TractResult<()> {
     let path = std::env::args()
         .nth(1)
         .unwrap_or_else(|| "models/expert.onnx".into());
+    let batch: usize = std::env::var("CNN_PROFILE_BATCH")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(1);
     let model = tract_onnx::onnx()
         .model_for_path(&path)?
-        .with_input_fact(0, f32::fact([1, 1, 5, 7]).into())?
+        .with_input_fact(0, f32::fact([batch, 1, 5, 7]).into())?
         .into_optimized()?;
     let names: Vec<String> = model
         .nodes()
@@ -35,7 +40,7 @@ fn main() -> TractResult<()> {
         .unwrap_or(DEFAULT_RUNS);
     let plan = model.into_runnable()?;
     let mut state = plan.spawn()?;
-    let x = Tensor::zero::<f32>(&[1, 1, 5, 7])?;
+    let x = Tensor::zero::<f32>(&[batch, 1, 5, 7])?;
     for _ in 0..runs / 10 {
         state.run(tvec!(x.clone().into()))?;
     }

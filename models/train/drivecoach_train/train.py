@@ -236,6 +236,8 @@ def build_metadata(ds, norm, metrics, training, dense):
             "test_indices": ds.test.indices, "val_indices": ds.val.indices,
             "train_samples": len(ds.train), "test_samples": len(ds.test),
             "course": man.get("course"), "dataset_format": man.get("format"),
+            "label": man.get("label", "wheel.angle_rad"), "label_kind": man.get("label_kind", "intended"),
+            **({"perturbation": man["perturbation"]} if "perturbation" in man else {}),
             **({"generator": man["generator"]} if "generator" in man else {}),
         },
         "training": training,

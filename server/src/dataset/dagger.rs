@@ -22,7 +22,7 @@ use rand_chacha::ChaCha8Rng;
 use super::maneuver::{MAX_MANEUVER_S, Maneuver};
 use super::{ManeuverEntry, Split, mix_seed};
 use crate::expert::cnn::{CnnExpert, CnnModel};
-use crate::expert::driver::{DriverParams, HumanDriver};
+use crate::expert::driver::{DriverParams, HumanDriver, LabelKind};
 use crate::expert::{Expert, ExpertError, Observation, styles};
 use crate::guidance::{AuthorityMode, GuidanceConfig, GuidanceConfigError};
 use crate::session::live::{Pilot, Session, SessionSetup, SpeedControl};
@@ -41,6 +41,7 @@ pub const MAX_OFF_ROAD_S: f64 = 1.0;
 struct Passenger {
     cnn: CnnExpert,
     expert: HumanDriver,
+    label: LabelKind,
     label_bits: Arc<AtomicU64>,
 }
 
@@ -56,10 +57,8 @@ impl Expert for Passenger {
 
     fn desired_wheel_angle_rad(&mut self, obs: &Observation<'_>) -> Result<f64, ExpertError> {
         self.expert.act(obs);
-        self.label_bits.store(
-            self.expert.intended_angle_rad().to_bits(),
-            Ordering::Relaxed,
-        );
+        self.label_bits
+            .store(self.label.of(&self.expert).to_bits(), Ordering::Relaxed);
         self.cnn.desired_wheel_angle_rad(obs)
     }
 }
@@ -82,6 +81,7 @@ pub fn rollout(
     plant: &PlantParams,
     model: &Arc<CnnModel>,
     driver: &DriverParams,
+    label: LabelKind,
     seed: u64,
 ) -> Result<Maneuver, RolloutError> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
@@ -92,6 +92,7 @@ pub fn rollout(
     let passenger = Passenger {
         cnn: CnnExpert::new(model)?,
         expert: HumanDriver::new(varied.clone(), driver_seed),
+        label,
         label_bits: Arc::clone(&label_bits),
     };
     let setup = SessionSetup {
@@ -120,6 +121,10 @@ pub fn rollout(
             serde_json::to_value(&profile).unwrap_or_default(),
         );
         p.insert("model".into(), model.path().display().to_string().into());
+        p.insert(
+            "label".into(),
+            serde_json::to_value(label).unwrap_or_default(),
+        );
     }
     let max_ticks = (MAX_MANEUVER_S * f64::from(TICK_HZ)) as u64;
     let max_off_road = (MAX_OFF_ROAD_S * f64::from(TICK_HZ)) as u64;
@@ -170,31 +175,37 @@ mod tests {
         let course = Course::default_slalom().unwrap();
         let plant = PlantParams::default();
         let driver = styles::expert(1);
-        let a = rollout(&course, &plant, &model, &driver, 5).unwrap();
-        let b = rollout(&course, &plant, &model, &driver, 5).unwrap();
-        assert!(a.ticks.len() > 30);
-        assert_eq!(a.ticks, b.ticks);
-        assert!(a.ticks.iter().all(|t| t.expert_angle_rad.is_some()));
-        // The passenger's labels are what a fresh expert run over the same
-        // observations says.
-        let mut rng = ChaCha8Rng::seed_from_u64(5);
-        let varied = styles::vary(&driver, &mut rng);
-        let _ = SpeedProfile::random(&RandomProfileSpec::default(), MAX_MANEUVER_S, &mut rng);
-        let mut expert = HumanDriver::new(varied, rand::Rng::random::<u64>(&mut rng));
-        let mut run =
-            crate::session::run::Run::new(course.clone(), plant.clone(), a.ticks[0].car.speed_mps);
-        let features = run.observe();
-        let state = *run.state();
-        let obs = Observation {
-            course: &course,
-            params: &plant,
-            state: &state,
-            features: &features,
-        };
-        expert.act(&obs);
-        assert_eq!(
-            a.ticks[0].expert_angle_rad,
-            Some(expert.intended_angle_rad())
-        );
+        for kind in [LabelKind::Intended, LabelKind::Wanted] {
+            let a = rollout(&course, &plant, &model, &driver, kind, 5).unwrap();
+            let b = rollout(&course, &plant, &model, &driver, kind, 5).unwrap();
+            assert!(a.ticks.len() > 30);
+            assert_eq!(a.ticks, b.ticks);
+            assert!(a.ticks.iter().all(|t| t.expert_angle_rad.is_some()));
+            // The passenger's labels are what a fresh expert run over the
+            // same observations says.
+            let mut rng = ChaCha8Rng::seed_from_u64(5);
+            let varied = styles::vary(&driver, &mut rng);
+            let _ = SpeedProfile::random(&RandomProfileSpec::default(), MAX_MANEUVER_S, &mut rng);
+            let mut expert = HumanDriver::new(varied, rand::Rng::random::<u64>(&mut rng));
+            let mut run = crate::session::run::Run::new(
+                course.clone(),
+                plant.clone(),
+                a.ticks[0].car.speed_mps,
+            );
+            let features = run.observe();
+            let state = *run.state();
+            let obs = Observation {
+                course: &course,
+                params: &plant,
+                state: &state,
+                features: &features,
+            };
+            expert.act(&obs);
+            let expected = match kind {
+                LabelKind::Intended => expert.intended_angle_rad(),
+                LabelKind::Wanted => expert.wanted_angle_rad(),
+            };
+            assert_eq!(a.ticks[0].expert_angle_rad, Some(expected), "{kind:?}");
+        }
     }
 }

@@ -9,7 +9,7 @@ use serde::Serialize;
 
 use super::{ManeuverEntry, Split};
 use crate::expert::Observation;
-use crate::expert::driver::{DriverParams, HumanDriver};
+use crate::expert::driver::{DriverParams, HumanDriver, LabelKind};
 use crate::expert::noise::OuNoise;
 use crate::expert::styles;
 use crate::session::messages::{InputMsg, MetaRecord, RECORDING_FORMAT, SummaryRecord, TickRecord};
@@ -89,6 +89,7 @@ pub fn drive(
     profile: &SpeedProfile,
     perturbation: Perturbation,
     perturbation_seed: u64,
+    label: LabelKind,
 ) -> Result<(Vec<TickRecord>, Run), Rejection> {
     let mut disturbance = OuNoise::new(perturbation.sigma_rad, perturbation.time_s);
     let mut rng = ChaCha8Rng::seed_from_u64(perturbation_seed);
@@ -137,7 +138,7 @@ pub fn drive(
                 speed_command_mps: Some(target),
             },
             features,
-            expert_angle_rad: Some(human.intended_angle_rad()),
+            expert_angle_rad: Some(label.of(&human)),
             authority: 0.0,
             events,
         });
@@ -151,6 +152,7 @@ pub fn simulate_maneuver(
     plant: &PlantParams,
     driver: &DriverParams,
     perturbation: Perturbation,
+    label: LabelKind,
     seed: u64,
 ) -> Result<Maneuver, Rejection> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
@@ -166,6 +168,7 @@ pub fn simulate_maneuver(
         &profile,
         perturbation,
         perturbation_seed,
+        label,
     )?;
     let meta = MetaRecord {
         format: RECORDING_FORMAT.to_owned(),
@@ -178,6 +181,7 @@ pub fn simulate_maneuver(
             "base_driver": driver.name,
             "speed_profile": profile,
             "perturbation": perturbation,
+            "label": label,
         }),
     };
     Ok(Maneuver {
@@ -246,6 +250,7 @@ mod tests {
             &profile,
             Perturbation::NONE,
             0,
+            LabelKind::Intended,
         ) {
             Ok((_, run)) => (run.finished(), run.stats().peak_lateral_accel_mps2),
             Err(_) => (false, f64::NAN),
@@ -271,6 +276,50 @@ mod tests {
         }
     }
 
+    /// With the human limitations switched off but the reaction delay (no
+    /// motor noise, a correction every tick, an arm with no lag) the hand
+    /// aims at what the driver wanted exactly `delay` ticks earlier: the
+    /// intended label is the wanted label shifted by the delay.
+    #[test]
+    fn the_wanted_label_leads_the_intended_by_the_reaction_delay() {
+        let course = Course::default_slalom().unwrap();
+        let mut params = styles::expert(0);
+        params.motor_noise_rad = 0.0;
+        params.correction_interval_s = TICK_DT_S;
+        params.correction_threshold_rad = 0.0;
+        params.neuromuscular_lag_s = 1e-6;
+        let delay = (params.reaction_delay_s / TICK_DT_S).round() as usize;
+        assert!(delay >= 3, "a delay of {delay} ticks shows too little");
+        let profile = SpeedProfile::Constant { speed_mps: 10.0 };
+        let labels = |kind: LabelKind| -> Vec<f64> {
+            let mut human = HumanDriver::new(params.clone(), 4);
+            let (ticks, _) = drive(
+                &course,
+                &PlantParams::default(),
+                &mut human,
+                &profile,
+                Perturbation::NONE,
+                0,
+                kind,
+            )
+            .unwrap();
+            ticks.iter().map(|t| t.expert_angle_rad.unwrap()).collect()
+        };
+        let wanted = labels(LabelKind::Wanted);
+        let intended = labels(LabelKind::Intended);
+        assert_eq!(wanted.len(), intended.len());
+        let peak = wanted.iter().fold(0.0f64, |m, w| m.max(w.abs()));
+        assert!(peak > 0.2, "the slalom needs steering (peak {peak} rad)");
+        for k in delay..wanted.len() {
+            assert!(
+                (intended[k] - wanted[k - delay]).abs() < 1e-9,
+                "tick {k}: intended {} vs wanted {delay} ticks earlier {}",
+                intended[k],
+                wanted[k - delay]
+            );
+        }
+    }
+
     #[test]
     fn a_draw_that_hits_is_rejected() {
         let course = Course::default_slalom().unwrap();
@@ -281,6 +330,7 @@ mod tests {
             &PlantParams::default(),
             &reckless,
             Perturbation::NONE,
+            LabelKind::Intended,
             3,
         );
         assert_eq!(r.err(), Some(Rejection::ConeHit));
@@ -295,6 +345,7 @@ mod tests {
                 &PlantParams::default(),
                 &styles::expert(index as usize),
                 Perturbation::NONE,
+                LabelKind::Intended,
                 index,
             )
             .unwrap();
@@ -327,8 +378,15 @@ mod tests {
         let course = Course::default_slalom().unwrap();
         let sigma = 5f64.to_radians();
         let offsets = |p: Perturbation| {
-            let m = simulate_maneuver(&course, &PlantParams::default(), &styles::expert(2), p, 11)
-                .unwrap();
+            let m = simulate_maneuver(
+                &course,
+                &PlantParams::default(),
+                &styles::expert(2),
+                p,
+                LabelKind::Intended,
+                11,
+            )
+            .unwrap();
             let d: Vec<f64> = m
                 .ticks
                 .iter()

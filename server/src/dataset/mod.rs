@@ -22,6 +22,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::expert::driver::DriverParams;
+pub use crate::expert::driver::LabelKind;
 use crate::expert::features::{FEATURE_NAMES, FEATURE_UNITS, PERMUTATIONS};
 use crate::expert::styles;
 use crate::session::recorder::{RecordError, Recorder};
@@ -58,6 +59,8 @@ pub struct DatasetConfig {
     pub threads: usize,
     /// Disturbance of the experts' hands (see [`Perturbation`]).
     pub perturbation: Perturbation,
+    /// Which of the expert's angles becomes the label.
+    pub label_kind: LabelKind,
 }
 
 /// The tick field the CNN is trained to predict: the angle the expert
@@ -143,6 +146,10 @@ pub struct Manifest {
     /// The disturbance of the experts' hands.
     #[serde(default = "no_perturbation")]
     pub perturbation: Perturbation,
+    /// Which of the expert's angles the label is (DAgger rollouts added
+    /// later use the same); older manifests used the intended angle.
+    #[serde(default)]
+    pub label_kind: LabelKind,
 }
 
 fn legacy_label() -> String {
@@ -222,7 +229,14 @@ fn draw(
     let mut last = Rejection::Timeout;
     for attempt in 0..MAX_ATTEMPTS {
         let seed = mix_seed(mix_seed(cfg.seed, index as u64), u64::from(attempt));
-        match simulate_maneuver(&cfg.course, &cfg.plant, driver, cfg.perturbation, seed) {
+        match simulate_maneuver(
+            &cfg.course,
+            &cfg.plant,
+            driver,
+            cfg.perturbation,
+            cfg.label_kind,
+            seed,
+        ) {
             Ok(m) => return Ok((m, attempt)),
             Err(r) => last = r,
         }
@@ -351,6 +365,7 @@ pub fn add_rollouts(
             &plant,
             model,
             driver,
+            manifest.label_kind,
             dagger::rollout_seed(manifest.seed, index),
         )
         .map_err(|e| DatasetError::Config(format!("rollout {index}: {e}")))?;
@@ -415,6 +430,7 @@ pub fn generate(
         maneuvers,
         label: LABEL_FIELD.to_owned(),
         perturbation: cfg.perturbation,
+        label_kind: cfg.label_kind,
     };
     write_manifest(&cfg.out_dir, &manifest)?;
     Ok(manifest)

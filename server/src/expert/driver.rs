@@ -96,7 +96,33 @@ pub struct HumanDriver {
     hand_rad: f64,
     noise: OuNoise,
     intended_rad: f64,
+    wanted_rad: f64,
     started: bool,
+}
+
+/// Which of a driver's angles a dataset labels its ticks with.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LabelKind {
+    /// The angle the driver's hand aims at: the wanted angle after the
+    /// reaction delay, the intermittent hold and the arm's lag, plus the
+    /// motor noise ([`HumanDriver::intended_angle_rad`]).
+    #[default]
+    Intended,
+    /// The angle the driver judges right for the state it sees now, before
+    /// any of the human limitations ([`HumanDriver::wanted_angle_rad`]): a
+    /// function of the car's state and the driver's plan alone.
+    Wanted,
+}
+
+impl LabelKind {
+    /// This label of `driver`'s last tick, rad.
+    pub fn of(self, driver: &HumanDriver) -> f64 {
+        match self {
+            Self::Intended => driver.intended_angle_rad(),
+            Self::Wanted => driver.wanted_angle_rad(),
+        }
+    }
 }
 
 impl HumanDriver {
@@ -114,6 +140,7 @@ impl HumanDriver {
             hand_rad: 0.0,
             noise,
             intended_rad: 0.0,
+            wanted_rad: 0.0,
             started: false,
         }
     }
@@ -127,6 +154,12 @@ impl HumanDriver {
     /// without the aligning-torque compensation), rad.
     pub fn intended_angle_rad(&self) -> f64 {
         self.intended_rad
+    }
+
+    /// The angle the driver judged right on the last tick, from what it saw
+    /// then, before delay, hold, lag and noise, rad.
+    pub fn wanted_angle_rad(&self) -> f64 {
+        self.wanted_rad
     }
 
     /// The path planned so far.
@@ -206,7 +239,7 @@ impl HumanDriver {
     /// metres ahead if it kept its course angle, closed with the pure-pursuit
     /// curvature 2e/d², plus the path's own curvature where the car will be
     /// once the driver's delays have passed (anticipation).
-    fn wanted_angle_rad(&self, obs: &Observation<'_>) -> f64 {
+    fn preview_angle_rad(&self, obs: &Observation<'_>) -> f64 {
         let car = &obs.state.car;
         let v = &obs.params.vehicle;
         let speed = car.speed_mps.max(0.5);
@@ -237,7 +270,8 @@ impl HumanDriver {
             self.hand_rad = obs.state.wheel.angle_rad;
             self.held_rad = self.hand_rad;
         }
-        let wanted = self.wanted_angle_rad(obs);
+        let wanted = self.preview_angle_rad(obs);
+        self.wanted_rad = wanted;
         let delay_ticks = (self.params.reaction_delay_s / TICK_DT_S).round().max(0.0) as usize;
         self.delay.push_back(wanted);
         let perceived = if self.delay.len() > delay_ticks {
