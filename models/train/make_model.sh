@@ -1,15 +1,18 @@
 #!/usr/bin/env bash
 # Builds the shipped expert model from scratch, from the repo root:
-#   models/train/make_model.sh   # demos + DAgger rounds (Rust) -> train (JAX) -> models/expert.onnx -> fixtures
+#   models/train/make_model.sh   # demos (Rust) [-> DAgger rounds] -> train (JAX) -> models/expert.onnx -> fixtures
 # Environment overrides:
-#   DATA=out/dataset  MANEUVERS=573  DATASET_SEED=1  SKIP_DATASET=1 (reuse DATA as it is)
-#   DAGGER_ROUNDS=1  ROLLOUTS=200  DAGGER_EPOCHS=6  DAGGER_BATCH=32   (interim models, out/dagger_round*.onnx)
+#   DATA=out/dataset  MANEUVERS=573  DATASET_SEED=1  LABEL=wanted  SKIP_DATASET=1 (reuse DATA as it is)
+#   DAGGER_ROUNDS=0  ROLLOUTS=200  DAGGER_EPOCHS=6  DAGGER_BATCH=32   (interim models, out/dagger_round*.onnx)
 #   EPOCHS=6 BATCH=32 SEED=0 DENSE=64,32  PYTHON=python3  OUT=models/expert.onnx
 # Steps:
 #   1. python3 -m venv .venv (repo root) if absent; pip install -r models/train/requirements.txt
-#   2. drivecoach dataset --out $DATA (573 demonstrations with disturbed hands, label = intended angle)
-#   3. DAGGER_ROUNDS times: train an interim model briefly, let it drive ROLLOUTS autopilot runs
-#      labelled by the synthetic experts (drivecoach dagger), add them to the train split
+#   2. drivecoach dataset --out $DATA (573 demonstrations with disturbed hands; label = the expert's
+#      wanted angle, LABEL=intended for the angle its hand aims at)
+#   3. DAGGER_ROUNDS times (default none: with the wanted label the demonstrations alone drive
+#      the slalom, and rollouts lowered the fit, see models/README.md): train an interim model
+#      briefly, let it drive ROLLOUTS autopilot runs labelled by the synthetic experts
+#      (drivecoach dagger), add them to the train split
 #   4. python -m drivecoach_train.train --data $DATA --out $OUT ...   (the shipped model)
 #   5. python -m drivecoach_train.golden ... -> models/fixtures/expert_golden.json
 #   6. python models/train/bench_ort.py $OUT  (onnxruntime batch-1 latency, for comparison with tract)
@@ -24,7 +27,8 @@ BATCH="${BATCH:-32}"
 SEED="${SEED:-0}"
 DENSE="${DENSE:-64,32}"
 OUT="${OUT:-models/expert.onnx}"
-DAGGER_ROUNDS="${DAGGER_ROUNDS:-1}"
+DAGGER_ROUNDS="${DAGGER_ROUNDS:-0}"
+LABEL="${LABEL:-wanted}"
 ROLLOUTS="${ROLLOUTS:-200}"
 DAGGER_EPOCHS="${DAGGER_EPOCHS:-6}"
 DAGGER_BATCH="${DAGGER_BATCH:-32}"
@@ -42,7 +46,7 @@ BIN=target/release/drivecoach
 mkdir -p out
 if [ "${SKIP_DATASET:-0}" != "1" ]; then
   rm -rf "$DATA"
-  "$BIN" dataset --out "$DATA" --maneuvers "$MANEUVERS" --seed "$DATASET_SEED"
+  "$BIN" dataset --out "$DATA" --maneuvers "$MANEUVERS" --seed "$DATASET_SEED" --label "$LABEL"
   for round in $(seq 1 "$DAGGER_ROUNDS"); do
     INTERIM="out/dagger_round$round.onnx"
     "$PY" -m drivecoach_train.train --data "$DATA" --out "$INTERIM" --epochs "$DAGGER_EPOCHS" \
