@@ -18,6 +18,13 @@ pub const MAX_WS_MESSAGE_BYTES: usize = 4096;
 /// [`MAX_WS_MESSAGE_BYTES`] and this the session answers with an error frame.
 pub const WS_HARD_LIMIT_BYTES: usize = 64 * 1024;
 
+/// Read buffer of each WebSocket, bytes. The WebSocket layer zero-fills its
+/// read buffer to this size on every read; at its default of 128 KiB that
+/// was the server's largest single cost with 200 drivers sending 30
+/// inputs a second (a 100-byte message each). Larger frames still arrive:
+/// the buffer only sets how much is read per call.
+pub const WS_READ_BUFFER_BYTES: usize = 4096;
+
 /// `steer_axis` ±1 maps to this hand angle, rad: 450° lock / 2.5 = 180°,
 /// a comfortable range for a mouse or gamepad axis.
 pub const STEER_AXIS_RANGE_RAD: f64 = 450.0 / 2.5 * std::f64::consts::PI / 180.0;

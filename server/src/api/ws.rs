@@ -25,7 +25,8 @@ use super::error::{ApiError, ApiResult};
 use super::live::LiveSession;
 use super::metrics::Metrics;
 use super::protocol::{
-    Incoming, MAX_WS_MESSAGE_BYTES, ServerMsg, WS_HARD_LIMIT_BYTES, parse_client,
+    Incoming, MAX_WS_MESSAGE_BYTES, ServerMsg, WS_HARD_LIMIT_BYTES, WS_READ_BUFFER_BYTES,
+    parse_client,
 };
 use super::sessions::{IdPath, visible};
 
@@ -142,7 +143,8 @@ pub async fn upgrade(
     let tasks = Arc::clone(&state.ws_tasks);
     let ws = ws
         .max_message_size(WS_HARD_LIMIT_BYTES)
-        .max_frame_size(WS_HARD_LIMIT_BYTES);
+        .max_frame_size(WS_HARD_LIMIT_BYTES)
+        .read_buffer_size(WS_READ_BUFFER_BYTES);
     Ok(ws.on_upgrade(move |socket| async move {
         let _guard = tasks.enter();
         adapt(socket, live, role, metrics).await;

@@ -195,15 +195,15 @@ fn verdict(
         if peaks_smaller {
             "is smaller than every expert's"
         } else {
-            "is not smaller than every expert's"
+            "is not smaller than every expert's (smaller on average and on most traces)"
         }
     );
     let reversals = format!(
         "its steering reversal rate {} (mean {cnn_rev:.1} vs {experts_rev:.1} per minute; no higher on {rev_pairs} of {pairs} pairs)",
         if reversals_not_higher {
-            "is no higher"
+            "is no higher than every expert's"
         } else {
-            "is higher"
+            "is higher than at least one expert's (on average or on most traces)"
         }
     );
     let conclusion = if cnn_clean < n {
