@@ -15,6 +15,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use tract_onnx::prelude::*;
+use tract_onnx::tract_core::knobs::KnobScope;
 
 use super::features::{
     FEATURE_COUNT, FEATURE_NAMES, FEATURE_UNITS, FeatureMatrix, MATRIX_ROWS, PERMUTATIONS,
@@ -139,7 +140,22 @@ impl CnnModel {
 
     /// Load for a fixed batch size (evaluation runs larger batches).
     pub fn load_with_batch(path: impl AsRef<Path>, batch: usize) -> Result<Arc<Self>, ModelError> {
+        Self::load_tuned(path, batch, PLAN_KNOBS)
+    }
+
+    /// Load with tract's own default plan settings instead of [`PLAN_KNOBS`]
+    /// (the benchmark's A/B).
+    pub fn load_untuned(path: impl AsRef<Path>) -> Result<Arc<Self>, ModelError> {
+        Self::load_tuned(path, 1, &[])
+    }
+
+    fn load_tuned(
+        path: impl AsRef<Path>,
+        batch: usize,
+        knobs: &[(&str, &str)],
+    ) -> Result<Arc<Self>, ModelError> {
         let path = path.as_ref();
+        let scope = KnobScope::new(knobs.iter().copied()).map_err(|e| load_error(path, e))?;
         let onnx = tract_onnx::onnx();
         let proto = onnx
             .proto_model_for_path(path)
@@ -153,12 +169,13 @@ impl CnnModel {
         };
         metadata.check()?;
         let batch = batch.max(1);
-        let plan = onnx
-            .model_for_proto_model(&proto)
-            .and_then(|m| {
-                m.with_input_fact(0, f32::fact([batch, 1, MATRIX_ROWS, FEATURE_COUNT]).into())?
-                    .into_optimized()?
-                    .into_runnable()
+        let plan = scope
+            .enter(|| {
+                onnx.model_for_proto_model(&proto).and_then(|m| {
+                    m.with_input_fact(0, f32::fact([batch, 1, MATRIX_ROWS, FEATURE_COUNT]).into())?
+                        .into_optimized()?
+                        .into_runnable()
+                })
             })
             .map_err(|e| load_error(path, e))?;
         Ok(Arc::new(Self {
@@ -247,6 +264,14 @@ impl CnnRunner {
         }
     }
 }
+
+/// tract settings in force while the plan is optimised. Lazy im2col from a
+/// kernel volume of 4 (tract's default is 6): the 2×2 convolutions then
+/// gather their patches inside the matrix product instead of building an
+/// im2col matrix first. Measured side by side with `benches/cnn.rs`
+/// (README, Benchmarks); the arithmetic is the same, the outputs agree
+/// with the golden fixtures either way.
+pub const PLAN_KNOBS: &[(&str, &str)] = &[("TRACT_LAZY_IM2COL_MIN_KERNEL", "4")];
 
 /// The CNN as an [`Expert`].
 #[derive(Debug)]
