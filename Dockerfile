@@ -20,6 +20,8 @@ RUN npm run build
 FROM rust:1-bookworm AS rust
 WORKDIR /src
 COPY Cargo.toml Cargo.lock ./
+# Code generation settings (x86-64-v3, see README, Benchmarks).
+COPY .cargo ./.cargo
 COPY server ./server
 COPY courses ./courses
 # The manifest names this test target; cargo needs the file to exist.
