@@ -6,8 +6,9 @@
 //! compound. Here the current model drives the autopilot (hands off, the
 //! guidance law tracking the CNN's angle, exactly as in `drivecoach run`)
 //! while a synthetic expert rides along in the passenger seat: it sees the
-//! same observations every tick and its intended wheel angle becomes the
-//! label (`expert_angle_rad`), but its hands never touch the wheel. The
+//! same observations every tick and its angle — of the dataset's label kind
+//! (wanted or intended, [`LabelKind`]) — becomes the label
+//! (`expert_angle_rad`), but its hands never touch the wheel. The
 //! recordings join the dataset's train split; the test split stays pure
 //! demonstrations, so test metrics still measure imitation of the experts.
 //!
@@ -37,7 +38,8 @@ use crate::sim::time::TICK_HZ;
 pub const MAX_OFF_ROAD_S: f64 = 1.0;
 
 /// The CNN steering, a synthetic expert watching: the session sees the
-/// CNN's angle, the expert's intended angle is kept for the label.
+/// CNN's angle, the expert's angle of the dataset's label kind is kept for
+/// the label.
 struct Passenger {
     cnn: CnnExpert,
     expert: HumanDriver,

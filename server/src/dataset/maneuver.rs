@@ -27,9 +27,9 @@ pub const MAX_MANEUVER_S: f64 = 150.0;
 
 /// A disturbance added to the expert's hand during a demonstration: the
 /// expert does not intend it and corrects what it does to the car. Recording
-/// the expert's intended angle (not the disturbed wheel) as the label shows
-/// the learner how the expert recovers, and breaks the copy-the-wheel
-/// shortcut: without it the heading rate gives the current wheel angle away
+/// an angle of the expert's own as the label (wanted or intended, never the
+/// disturbed wheel) shows the learner how the expert recovers, and breaks
+/// the copy-the-wheel shortcut: without it the heading rate gives the current wheel angle away
 /// (yaw rate ≈ v·θ / (N·(L + K·v²))) and a network fitted to the wheel angle
 /// just holds whatever angle the wheel has, which in closed loop drifts to
 /// the lock. This is noise injection into the supervisor (DART, Laskey et
@@ -138,7 +138,7 @@ pub fn drive(
                 speed_command_mps: Some(target),
             },
             features,
-            expert_angle_rad: Some(label.of(&human)),
+            expert_angle_rad: Some(label.of(human)),
             authority: 0.0,
             events,
         });
