@@ -268,7 +268,7 @@ pub async fn serve_connection<Tx, Rx, E>(
         // The peer may already be gone.
         let _ = tx.send(WsOut::Close(code, reason)).await;
         if code == CLOSE_TOO_BIG {
-            linger(&mut rx).await;
+            tokio::time::sleep(LINGER_AFTER_TOO_BIG).await;
         }
     }
     if role == ConnRole::Driver {
@@ -281,31 +281,13 @@ pub async fn serve_connection<Tx, Rx, E>(
 /// Close code for a frame over the hard limit (RFC 6455 "message too big").
 const CLOSE_TOO_BIG: u16 = 1009;
 
-/// How long, at most, a connection closed for an oversized frame keeps
-/// reading after its close frame. The peer is usually still sending the
-/// rest of that frame; a socket torn down with unread data is reset, and the
-/// reset can overtake the close frame, so the peer would never learn why.
-const LINGER_AFTER_TOO_BIG: Duration = Duration::from_millis(500);
-
-/// Reads during that linger, at most (each takes up to a read buffer).
-const LINGER_MAX_READS: usize = 64;
-
-/// Read and drop what the peer still sends until it closes, goes quiet or
-/// the linger ends.
-async fn linger<Rx, E>(rx: &mut Rx)
-where
-    Rx: Stream<Item = Result<WsIn, E>> + Unpin,
-{
-    let drain = async {
-        for _ in 0..LINGER_MAX_READS {
-            if matches!(rx.next().await, None | Some(Ok(WsIn::Close))) {
-                break;
-            }
-        }
-    };
-    // The linger ending is the normal way out.
-    let _ = tokio::time::timeout(LINGER_AFTER_TOO_BIG, drain).await;
-}
+/// How long a connection closed for an oversized frame stays open after
+/// its close frame. The peer is usually still sending the rest of that
+/// frame, which the WebSocket layer no longer reads after the error; a
+/// socket torn down with unread data is reset at once, and the reset can
+/// overtake the close frame, so the peer would never learn why. Holding the
+/// socket lets the close frame arrive first.
+const LINGER_AFTER_TOO_BIG: Duration = Duration::from_millis(300);
 
 async fn handle_text(live: &LiveSession, role: ConnRole, text: &str) -> Option<Utf8Bytes> {
     let parsed = match parse_client(text) {
