@@ -151,33 +151,50 @@ impl OperationOutput for ApiError {
 
     fn operation_response(ctx: &mut GenContext, _op: &mut Operation) -> Option<ApiResponse> {
         let schema = ctx.schema.subschema_for::<ErrorBody>();
-        Some(ApiResponse {
-            description: "an error: `{ error: { code, message } }` with a stable code".into(),
-            content: [(
-                "application/json".to_owned(),
-                MediaType {
-                    schema: Some(SchemaObject {
-                        json_schema: schema,
-                        external_docs: None,
-                        example: None,
-                    }),
-                    ..Default::default()
-                },
-            )]
-            .into_iter()
-            .collect(),
-            ..Default::default()
-        })
+        Some(single_content_response(
+            "an error: `{ error: { code, message } }` with a stable code",
+            "application/json",
+            MediaType {
+                schema: Some(SchemaObject {
+                    json_schema: schema,
+                    external_docs: None,
+                    example: None,
+                }),
+                ..Default::default()
+            },
+        ))
     }
 
     fn inferred_responses(
         ctx: &mut GenContext,
         op: &mut Operation,
     ) -> Vec<(Option<aide::openapi::StatusCode>, ApiResponse)> {
-        Self::operation_response(ctx, op)
-            .map(|r| vec![(None, r)])
-            .unwrap_or_default()
+        inferred_as::<Self>(ctx, op, None)
     }
+}
+
+/// An OpenAPI response with one content type.
+pub(super) fn single_content_response(
+    description: &str,
+    content_type: &str,
+    media: MediaType,
+) -> ApiResponse {
+    ApiResponse {
+        description: description.to_owned(),
+        content: [(content_type.to_owned(), media)].into_iter().collect(),
+        ..Default::default()
+    }
+}
+
+/// `T`'s documented response, under `status` (`None`: the default response).
+pub(super) fn inferred_as<T: OperationOutput>(
+    ctx: &mut GenContext,
+    op: &mut Operation,
+    status: Option<aide::openapi::StatusCode>,
+) -> Vec<(Option<aide::openapi::StatusCode>, ApiResponse)> {
+    T::operation_response(ctx, op)
+        .map(|r| vec![(status, r)])
+        .unwrap_or_default()
 }
 
 /// Result of a handler.

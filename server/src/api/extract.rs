@@ -14,7 +14,7 @@ use schemars::JsonSchema;
 use serde::de::DeserializeOwned;
 
 use super::MAX_BODY_BYTES;
-use super::error::ApiError;
+use super::error::{ApiError, inferred_as, single_content_response};
 
 /// A JSON body; malformed or oversized bodies are `ApiError`s.
 #[derive(Debug, Clone)]
@@ -54,22 +54,18 @@ impl OperationOutput for McapFile {
     type Inner = Vec<u8>;
 
     fn operation_response(_: &mut GenContext, _: &mut Operation) -> Option<ApiResponse> {
-        Some(ApiResponse {
-            description: "the MCAP recording (JSON messages with JSON Schema, zstd chunks)".into(),
-            content: [("application/octet-stream".to_owned(), MediaType::default())]
-                .into_iter()
-                .collect(),
-            ..Default::default()
-        })
+        Some(single_content_response(
+            "the MCAP recording (JSON messages with JSON Schema, zstd chunks)",
+            "application/octet-stream",
+            MediaType::default(),
+        ))
     }
 
     fn inferred_responses(
         ctx: &mut GenContext,
         op: &mut Operation,
     ) -> Vec<(Option<aide::openapi::StatusCode>, ApiResponse)> {
-        Self::operation_response(ctx, op)
-            .map(|r| vec![(Some(aide::openapi::StatusCode::Code(200)), r)])
-            .unwrap_or_default()
+        inferred_as::<Self>(ctx, op, Some(aide::openapi::StatusCode::Code(200)))
     }
 }
 
