@@ -203,11 +203,11 @@ mod tests {
                 features: &features,
             };
             expert.act(&obs);
-            let expected = match kind {
-                LabelKind::Intended => expert.intended_angle_rad(),
-                LabelKind::Wanted => expert.wanted_angle_rad(),
-            };
-            assert_eq!(a.ticks[0].expert_angle_rad, Some(expected), "{kind:?}");
+            assert_eq!(
+                a.ticks[0].expert_angle_rad,
+                Some(kind.of(&expert)),
+                "{kind:?}"
+            );
         }
     }
 }

@@ -239,17 +239,17 @@ pub fn summary_of(all: &[TickRecord], meta: Option<&MetaRecord>) -> SummaryRecor
             })
             .count() as u64
     });
+    // Counts and peaks that the trial metrics already hold in the
+    // summary's units come from them; speeds and the wheel angle are kept
+    // in SI here (the metrics hold km/h and degrees).
+    let scored = trial_metrics(ticks, completed);
     let speeds = ticks.iter().map(|t| t.car.speed_mps);
     let summary = SummaryRecord {
         completed,
         ticks: ticks.len() as u64,
         duration_s: SimTime::from_ticks(ticks.len() as u64).seconds(),
-        cones_hit: events()
-            .filter(|e| matches!(e, Event::ConeHit { .. }))
-            .count() as u32,
-        sets_entered: events()
-            .filter(|e| matches!(e, Event::SetEntered { .. }))
-            .count() as u32,
+        cones_hit: scored.cones_hit,
+        sets_entered: scored.sets_entered,
         off_road_ticks,
         speed_min_mps: if ticks.is_empty() {
             0.0
@@ -260,12 +260,10 @@ pub fn summary_of(all: &[TickRecord], meta: Option<&MetaRecord>) -> SummaryRecor
         peak_wheel_angle_rad: ticks
             .iter()
             .fold(0.0, |m, t| f64::max(m, t.wheel.angle_rad.abs())),
-        peak_lateral_accel_mps2: ticks
-            .iter()
-            .fold(0.0, |m, t| f64::max(m, t.car.lateral_accel_mps2.abs())),
+        peak_lateral_accel_mps2: scored.peak_lateral_accel_mps2,
         metrics: BTreeMap::from([("repaired".to_owned(), 1.0)]),
     };
-    with_metrics(summary, &trial_metrics(ticks, completed))
+    with_metrics(summary, &scored)
 }
 
 #[cfg(test)]
