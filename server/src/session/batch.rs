@@ -200,8 +200,44 @@ impl TrialPlan {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let profile = self.speed.profile(&mut rng)?;
         let expert = self.expert.expert(seed)?;
+        let parts = TrialParts {
+            mode: self.mode,
+            course: &self.course,
+            plant: &PlantParams::default(),
+            driver: &self.driver,
+            guidance: self.guidance,
+        };
+        Ok(parts.session(profile, expert, seed)?)
+    }
+}
+
+/// What the trials of a plan share beyond their seed, speed and expert
+/// (this module's [`TrialPlan`] and the report's `session::plan`).
+#[derive(Debug, Clone, Copy)]
+pub struct TrialParts<'a> {
+    /// Who drives.
+    pub mode: TrialMode,
+    /// The course.
+    pub course: &'a Course,
+    /// Physics.
+    pub plant: &'a PlantParams,
+    /// The simulated driver of trainee and demo trials.
+    pub driver: &'a DriverParams,
+    /// Guidance of trainee trials.
+    pub guidance: GuidanceChoice,
+}
+
+impl TrialParts<'_> {
+    /// The session of the trial with this seed, at the start line.
+    pub fn session(
+        &self,
+        profile: SpeedProfile,
+        expert: Box<dyn Expert>,
+        seed: u64,
+    ) -> Result<Session, GuidanceConfigError> {
         let pilot = match self.mode {
             TrialMode::Autopilot => Pilot::HandsOff,
+            // The driver's own noise is decorrelated from a synthetic expert's.
             TrialMode::Trainee | TrialMode::Demo => {
                 Pilot::Simulated(Box::new(HumanDriver::new(self.driver.clone(), seed ^ 1)))
             }
@@ -209,12 +245,12 @@ impl TrialPlan {
         let setup = SessionSetup {
             mode: self.mode.name().to_owned(),
             course: self.course.clone(),
-            plant: PlantParams::default(),
+            plant: self.plant.clone(),
             guidance: guidance_for(self.mode, self.guidance),
             speed: SpeedControl::Profile { profile },
             seed,
         };
-        Ok(Session::new(setup, expert, pilot)?)
+        Session::new(setup, expert, pilot)
     }
 }
 

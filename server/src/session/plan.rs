@@ -18,7 +18,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use super::live::{Pilot, Session, SessionSetup, SpeedControl};
+use super::live::Session;
 use super::recorder::{RecordError, Recorder};
 use super::trial::{MAX_TRIAL_S, TrialOutcome, run_trial};
 use crate::expert::cnn::{CnnExpert, CnnModel};
@@ -29,8 +29,8 @@ use crate::sim::course::Course;
 use crate::sim::plant::PlantParams;
 use crate::sim::speed_profile::{RandomProfileSpec, SpeedProfile};
 
-use super::batch::guidance_for;
 pub use super::batch::{BatchSummary, GuidanceChoice, TrialMode as Mode, is_clean, mean};
+use super::batch::{TrialParts, guidance_for};
 
 /// Where the desired angle θd comes from.
 #[derive(Debug, Clone)]
@@ -109,22 +109,14 @@ impl TrialPlan {
             ExpertSource::Cnn(model) => Box::new(CnnExpert::new(model)?),
             ExpertSource::Synthetic(params) => Box::new(HumanDriver::new(params.clone(), seed)),
         };
-        let pilot = match self.mode {
-            Mode::Autopilot => Pilot::HandsOff,
-            // The driver's own noise is decorrelated from a synthetic expert's.
-            Mode::Trainee | Mode::Demo => {
-                Pilot::Simulated(Box::new(HumanDriver::new(self.driver.clone(), seed ^ 1)))
-            }
+        let parts = TrialParts {
+            mode: self.mode,
+            course: &self.course,
+            plant: &self.plant,
+            driver: &self.driver,
+            guidance: self.guidance,
         };
-        let setup = SessionSetup {
-            mode: self.mode.name().to_owned(),
-            course: self.course.clone(),
-            plant: self.plant.clone(),
-            guidance: self.guidance_config(),
-            speed: SpeedControl::Profile { profile },
-            seed,
-        };
-        Ok(Session::new(setup, expert, pilot)?)
+        Ok(parts.session(profile, expert, seed)?)
     }
 
     /// Run the trial with this seed to the finish (or the time limit).
