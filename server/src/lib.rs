@@ -1,16 +1,23 @@
 //! drivecoach — a haptic driving trainer.
 //!
-//! Layers (dependencies point inwards): `sim` (pure physics and courses) ←
-//! `expert` (features, expert drivers, CNN) ← `guidance` (PD law, safety
-//! envelope) ← `session` (one run: sim + expert + guidance, recording) ←
-//! `dataset` / `api` (I/O adapters) ← `report` (the evaluation: figures
-//! and tables from batches of trials; nothing depends on it). The binary in `main.rs` only wires them.
+//! Layers; each depends only on those above it in this list:
+//!
+//! 1. `sim` — pure physics, courses, collisions, seeds
+//! 2. `expert` — the paper's features, synthetic drivers, the CNN (tract)
+//! 3. `guidance` — the PD law, authority, the torque envelope
+//! 4. `session` — spec → session, the live machine, the batch executor
+//! 5. `recording` — MCAP recorder, reader, repair, writer thread, store
+//! 6. `dataset`, `report` — training data and the evaluation, as batches
+//! 7. `api` — the axum shell; `cli` — the `drivecoach` subcommands
+//!
+//! The binary in `main.rs` only wires them.
 
 pub mod api;
 pub mod cli;
 pub mod dataset;
 pub mod expert;
 pub mod guidance;
+pub mod recording;
 pub mod report;
 pub mod session;
 pub mod sim;

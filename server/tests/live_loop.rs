@@ -6,18 +6,19 @@
 use std::sync::Arc;
 use std::time::Duration;
 
-use drivecoach::api::driving::{Driving, LoopCmd};
 use drivecoach::api::index::Index;
-use drivecoach::api::live::{Ended, LiveSession, run_loop};
+use drivecoach::api::live::{Ended, LiveSession, Notice, run_loop};
 use drivecoach::api::metrics::Metrics;
 use drivecoach::api::protocol::{ControlCommand, ServerMsg, SessionState};
-use drivecoach::api::recording::RecordingWriter;
-use drivecoach::api::settings::{CreateSession, LiveMode, SpeedSettings};
-use drivecoach::api::store::{SessionId, Store};
+use drivecoach::api::settings::CreateSession;
 use drivecoach::api::ws::{ConnRole, WsIn, WsOut, serve_connection};
+use drivecoach::recording::reader::read_topic;
+use drivecoach::recording::store::{SessionId, Store};
+use drivecoach::recording::writer::RecordingWriter;
 use drivecoach::session::live::DriverInput;
+use drivecoach::session::machine::{Command as LoopCmd, LiveMachine};
 use drivecoach::session::messages::{Event, topics};
-use drivecoach::session::reader::read_topic;
+use drivecoach::session::spec::{ExpertChoice, Mode, SpeedSpec};
 use drivecoach::session::watchdog::WatchdogConfig;
 use tokio::sync::{broadcast, mpsc};
 use tokio::task::JoinHandle;
@@ -37,32 +38,35 @@ fn rig(initial_speed_mps: f64) -> Rig {
     let index = Index::in_memory().unwrap_or_else(|e| panic!("{e}"));
     let metrics = Arc::new(Metrics::new());
     let req = CreateSession {
-        mode: LiveMode::Trainee,
+        mode: Mode::Trainee,
         trainee: None,
         course: None,
         guidance: None,
-        speed: Some(SpeedSettings::Pedals { initial_speed_mps }),
-        expert: Some("d1".into()),
+        speed: Some(SpeedSpec::Pedals { initial_speed_mps }),
+        expert: Some(ExpertChoice::D1),
         driver: None,
         seed: Some(7),
     };
-    let resolved = req
-        .resolve("tess", None)
-        .unwrap_or_else(|e| panic!("resolve: {e}"));
+    let parsed = req
+        .parse("tess", false)
+        .unwrap_or_else(|e| panic!("parse: {e}"));
+    let session = parsed.spec.build(None).unwrap_or_else(|e| panic!("{e}"));
     let id = SessionId::new();
-    let writer = RecordingWriter::start(&store, id, &resolved.session.meta(), Arc::clone(&metrics))
-        .unwrap_or_else(|e| panic!("writer: {e}"));
-    let driving = Driving::new(
-        resolved.session,
-        writer,
-        WatchdogConfig::default(),
-        true,
-        Arc::clone(&metrics),
-        Duration::ZERO,
-    );
-    let (live, channels) = LiveSession::new(id, "tess".into());
+    let writer = RecordingWriter::start(
+        &store,
+        id,
+        &session.meta(),
+        metrics.recording_dropped.clone(),
+    )
+    .unwrap_or_else(|e| panic!("writer: {e}"));
+    let machine = LiveMachine::new(session, WatchdogConfig::default(), Duration::ZERO);
+    let geometry =
+        drivecoach::session::messages::Geometry::of(&parsed.spec.course, &parsed.spec.plant);
+    let (live, channels) = LiveSession::new(id, "tess".into(), geometry);
     let origin = Instant::now();
-    let task = tokio::spawn(run_loop(id, driving, channels, index, metrics, origin));
+    let task = tokio::spawn(run_loop(
+        id, machine, writer, channels, index, metrics, origin,
+    ));
     Rig {
         live,
         task,
@@ -73,11 +77,7 @@ fn rig(initial_speed_mps: f64) -> Rig {
 }
 
 fn input() -> LoopCmd {
-    LoopCmd::Input(DriverInput {
-        hand_angle_rad: Some(0.05),
-        throttle: 0.3,
-        brake: 0.0,
-    })
+    LoopCmd::Input(DriverInput::new(Some(0.05), 0.3, 0.0).unwrap_or_else(|e| panic!("{e}")))
 }
 
 /// Feed input at 30 Hz for `d`.
@@ -90,9 +90,7 @@ async fn drive_for(live: &LiveSession, d: Duration) {
 }
 
 /// The next status notice and when it came.
-async fn next_status(
-    rx: &mut broadcast::Receiver<drivecoach::api::driving::Notice>,
-) -> (String, String, Instant) {
+async fn next_status(rx: &mut broadcast::Receiver<Notice>) -> (String, String, Instant) {
     loop {
         let n = rx.recv().await.unwrap_or_else(|e| panic!("notices: {e}"));
         if let Ok(ServerMsg::Status {

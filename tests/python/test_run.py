@@ -69,5 +69,8 @@ def test_trial_recordings_open_with_the_mcap_reader(tmp_path):
 def test_bad_arguments_are_named():
     r = run("run", "--speed", "constant:fast", check=False)
     assert r.returncode == 1 and "constant:fast" in r.stderr
+    # An unknown expert is a bad command line (exit 2), with the choices.
     r = run("run", "--expert", "d9", check=False)
-    assert r.returncode == 1 and "d9" in r.stderr
+    assert r.returncode == 2 and "d9" in r.stderr and "cnn, d1, d2, d3, d4" in r.stderr
+    r = run("run", "--mode", "autopilot", "--guidance", "off", check=False)
+    assert r.returncode == 1 and "autopilot steers by guidance alone" in r.stderr

@@ -59,9 +59,28 @@ pub enum ApiError {
     /// The request took longer than the server allows.
     #[error("the request took too long")]
     Timeout,
-    /// A fault inside the server.
-    #[error("internal error: {0}")]
-    Internal(String),
+    /// A fault inside the server. The source is logged once, when the
+    /// response is made; the client gets a generic message only.
+    #[error("internal error")]
+    Internal(#[source] Box<dyn std::error::Error + Send + Sync>),
+}
+
+impl From<crate::recording::store::InvalidId> for ApiError {
+    fn from(e: crate::recording::store::InvalidId) -> Self {
+        ApiError::InvalidId(e.0)
+    }
+}
+
+/// An error and its sources, `: `-separated, for the log.
+fn chain(e: &(dyn std::error::Error + 'static)) -> String {
+    let mut words = e.to_string();
+    let mut next = e.source();
+    while let Some(s) = next {
+        words.push_str(": ");
+        words.push_str(&s.to_string());
+        next = s.source();
+    }
+    words
 }
 
 impl ApiError {
@@ -108,9 +127,9 @@ impl ApiError {
         }
     }
 
-    /// An internal error from anything displayable.
-    pub fn internal(e: impl std::fmt::Display) -> Self {
-        ApiError::Internal(e.to_string())
+    /// An internal error, keeping its source for the log.
+    pub fn internal(e: impl Into<Box<dyn std::error::Error + Send + Sync>>) -> Self {
+        ApiError::Internal(e.into())
     }
 }
 
@@ -133,8 +152,17 @@ pub struct ErrorDetail {
 impl IntoResponse for ApiError {
     fn into_response(self) -> Response {
         let status = self.status();
-        if status.is_server_error() && !matches!(self, ApiError::ShuttingDown) {
-            tracing::error!(code = self.code(), "{self}");
+        match &self {
+            ApiError::Internal(source) => {
+                tracing::error!(
+                    code = self.code(),
+                    "internal error: {}",
+                    chain(source.as_ref())
+                );
+            }
+            ApiError::ShuttingDown => {}
+            e if status.is_server_error() => tracing::error!(code = e.code(), "{e}"),
+            _ => {}
         }
         let body = ErrorBody {
             error: ErrorDetail {

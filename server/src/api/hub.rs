@@ -1,39 +1,44 @@
 //! The live sessions of this server: a map from id to [`LiveSession`],
 //! the spawning of each session's loop, the limit on how many run at once,
 //! and shutdown (every loop told to end, then awaited, so every recording
-//! is finished). Owns no session logic.
+//! is finished). Task bookkeeping is tokio-util's [`TaskTracker`]; the
+//! shutdown signal is a [`CancellationToken`] shared with the runs and the
+//! WebSockets. Owns no session logic.
 
 use std::collections::HashMap;
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 
-use tokio::sync::watch;
 use tokio::time::Instant;
+use tokio_util::sync::CancellationToken;
+use tokio_util::task::TaskTracker;
 
-use super::driving::{Driving, LoopCmd};
 use super::error::ApiError;
 use super::index::Index;
 use super::live::{LiveSession, LoopChannels, run_loop};
 use super::metrics::Metrics;
-use super::store::SessionId;
+use crate::recording::store::SessionId;
+use crate::recording::writer::RecordingWriter;
+use crate::session::machine::{Command, LiveMachine};
 
 /// The hub.
 #[derive(Debug)]
 pub struct Hub {
     sessions: Mutex<HashMap<SessionId, Arc<LiveSession>>>,
-    /// Loops still running (shutdown waits for zero).
-    running: watch::Sender<usize>,
-    closing: AtomicBool,
+    /// The session loops (shutdown waits for all of them).
+    loops: TaskTracker,
+    /// Cancelled when the server shuts down.
+    closing: CancellationToken,
     max: usize,
 }
 
 impl Hub {
-    /// A hub for at most `max` live sessions.
-    pub fn new(max: usize) -> Self {
+    /// A hub for at most `max` live sessions, closing when `closing` is
+    /// cancelled.
+    pub fn new(max: usize, closing: CancellationToken) -> Self {
         Self {
             sessions: Mutex::new(HashMap::new()),
-            running: watch::Sender::new(0),
-            closing: AtomicBool::new(false),
+            loops: TaskTracker::new(),
+            closing,
             max,
         }
     }
@@ -60,7 +65,7 @@ impl Hub {
 
     /// Whether a new session may start (not shutting down, under the limit).
     pub fn admit(&self) -> Result<(), ApiError> {
-        if self.closing.load(Ordering::Acquire) {
+        if self.closing.is_cancelled() {
             return Err(ApiError::ShuttingDown);
         }
         if self.len() >= self.max {
@@ -74,35 +79,42 @@ impl Hub {
     pub fn start(
         self: &Arc<Self>,
         live: Arc<LiveSession>,
-        driving: Driving,
+        machine: LiveMachine,
+        writer: RecordingWriter,
         channels: LoopChannels,
         index: Index,
         metrics: Arc<Metrics>,
     ) {
         let id = live.id;
         self.map().insert(id, live);
-        self.running.send_modify(|n| *n += 1);
         metrics.sessions_live.inc();
         let hub = Arc::clone(self);
-        tokio::spawn(async move {
+        self.loops.spawn(async move {
             let origin = Instant::now();
-            run_loop(id, driving, channels, index, Arc::clone(&metrics), origin).await;
+            run_loop(
+                id,
+                machine,
+                writer,
+                channels,
+                index,
+                Arc::clone(&metrics),
+                origin,
+            )
+            .await;
             hub.map().remove(&id);
             metrics.sessions_live.dec();
-            hub.running.send_modify(|n| *n = n.saturating_sub(1));
         });
     }
 
     /// Refuse new sessions, end every live one, wait until all loops (and
     /// so all recordings) are finished.
     pub async fn shutdown(&self) {
-        self.closing.store(true, Ordering::Release);
+        self.closing.cancel();
+        self.loops.close();
         let live: Vec<Arc<LiveSession>> = self.map().values().cloned().collect();
         for s in &live {
-            s.send(LoopCmd::Shutdown).await;
+            s.send(Command::Shutdown).await;
         }
-        let mut rx = self.running.subscribe();
-        // Err only if the sender is gone, i.e. the hub itself: nothing to wait for.
-        let _ = rx.wait_for(|n| *n == 0).await;
+        self.loops.wait().await;
     }
 }

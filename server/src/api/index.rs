@@ -11,8 +11,67 @@ use std::sync::{Arc, Mutex};
 use rusqlite::{Connection, OptionalExtension, params};
 use serde::{Deserialize, Serialize};
 
-use super::store::SessionId;
+use rusqlite::types::{FromSql, FromSqlError, FromSqlResult, ToSql, ToSqlOutput, ValueRef};
+
+use super::settings::SessionSettings;
+use crate::guidance::GuidanceConfig;
+use crate::recording::store::SessionId;
+use crate::session::machine::SessionState;
 use crate::session::messages::SummaryRecord;
+use crate::session::spec::{Mode, SpeedSpec};
+
+impl ToSql for Mode {
+    fn to_sql(&self) -> rusqlite::Result<ToSqlOutput<'_>> {
+        Ok(ToSqlOutput::from(self.name()))
+    }
+}
+
+impl FromSql for Mode {
+    fn column_result(value: ValueRef<'_>) -> FromSqlResult<Self> {
+        let name = value.as_str()?;
+        Mode::parse(name)
+            .ok_or_else(|| FromSqlError::Other(format!("unknown mode `{name}`").into()))
+    }
+}
+
+impl ToSql for SessionState {
+    fn to_sql(&self) -> rusqlite::Result<ToSqlOutput<'_>> {
+        Ok(ToSqlOutput::from(self.name()))
+    }
+}
+
+impl FromSql for SessionState {
+    fn column_result(value: ValueRef<'_>) -> FromSqlResult<Self> {
+        let name = value.as_str()?;
+        SessionState::parse(name)
+            .ok_or_else(|| FromSqlError::Other(format!("unknown session state `{name}`").into()))
+    }
+}
+
+/// Settings of a row, typed. Rows written before the settings were typed
+/// (an automated trial stored its guidance as a name, a live session its
+/// resolved speed control) are read field by field: what does not decode
+/// takes the mode's default, so an old row still lists.
+fn settings_of(mode: Mode, text: &str) -> Result<SessionSettings, IndexError> {
+    if let Ok(s) = serde_json::from_str::<SessionSettings>(text) {
+        return Ok(s);
+    }
+    let v: serde_json::Value = serde_json::from_str(text).map_err(|source| IndexError::Json {
+        column: "settings",
+        source,
+    })?;
+    let field = |k: &str| v.get(k).cloned().unwrap_or(serde_json::Value::Null);
+    Ok(SessionSettings {
+        mode,
+        course: field("course").as_str().unwrap_or("").to_owned(),
+        expert: serde_json::from_value(field("expert")).ok(),
+        driver: field("driver").as_str().map(str::to_owned),
+        guidance: serde_json::from_value::<GuidanceConfig>(field("guidance")).unwrap_or_default(),
+        speed: serde_json::from_value::<SpeedSpec>(field("speed")).unwrap_or_default(),
+        seed: field("seed").as_u64().unwrap_or(0),
+        trial: field("trial").as_u64().map(|t| t as usize),
+    })
+}
 
 /// Schema migrations; entry `k` takes `user_version` from `k` to `k + 1`.
 pub const MIGRATIONS: &[&str] = &[
@@ -69,16 +128,16 @@ pub struct SessionRow {
     pub owner: String,
     /// Who drives (or for whom a run was made).
     pub trainee: String,
-    /// trainee / autopilot / demo.
-    pub mode: String,
+    /// Who drives.
+    pub mode: Mode,
     /// Course name ("inline" for an inline course).
     pub course: String,
     /// Creation time, ms since the Unix epoch.
     pub created_at_ms: i64,
-    /// created / running / paused / finished / aborted.
-    pub state: String,
+    /// Lifecycle state.
+    pub state: SessionState,
     /// The settings in force (the creation request, resolved).
-    pub settings: serde_json::Value,
+    pub settings: SessionSettings,
     /// Summary metrics once finished.
     pub summary: Option<SummaryRecord>,
     /// The automated run it belongs to.
@@ -95,7 +154,7 @@ pub struct Filter {
     /// Only this trainee's.
     pub trainee: Option<String>,
     /// Only this mode.
-    pub mode: Option<String>,
+    pub mode: Option<Mode>,
     /// Created at or after, ms.
     pub since_ms: Option<i64>,
     /// Created before, ms.
@@ -124,10 +183,10 @@ type RawRow = (
     String,
     String,
     String,
-    String,
+    Mode,
     String,
     i64,
-    String,
+    SessionState,
     String,
     Option<String>,
     Option<String>,
@@ -160,10 +219,7 @@ fn decode(r: RawRow) -> Result<SessionRow, IndexError> {
         course: r.4,
         created_at_ms: r.5,
         state: r.6,
-        settings: serde_json::from_str(&r.7).map_err(|source| IndexError::Json {
-            column: "settings",
-            source,
-        })?,
+        settings: settings_of(r.3, &r.7)?,
         summary: json_col("summary", r.8)?,
         run_id: r
             .9
@@ -234,7 +290,10 @@ impl Index {
                     row.course,
                     row.created_at_ms,
                     row.state,
-                    row.settings.to_string(),
+                    serde_json::to_string(&row.settings).map_err(|source| IndexError::Json {
+                        column: "settings",
+                        source,
+                    })?,
                     summary,
                     row.run_id.map(|r| r.to_string()),
                     row.recording_bytes.map(|b| b as i64),
@@ -245,7 +304,7 @@ impl Index {
     }
 
     /// Change a session's state.
-    pub fn set_state(&self, id: SessionId, state: &str) -> Result<(), IndexError> {
+    pub fn set_state(&self, id: SessionId, state: SessionState) -> Result<(), IndexError> {
         self.with(|c| {
             c.execute(
                 "UPDATE sessions SET state = ?2 WHERE id = ?1",
@@ -259,7 +318,7 @@ impl Index {
     pub fn finish(
         &self,
         id: SessionId,
-        state: &str,
+        state: SessionState,
         summary: &SummaryRecord,
         recording_bytes: Option<u64>,
     ) -> Result<(), IndexError> {

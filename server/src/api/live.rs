@@ -1,9 +1,10 @@
-//! A live session's task: the 30 Hz tokio interval that drives its
-//! [`Driving`] state machine, the channels connections use (commands in;
-//! the latest state frame out through a `watch`, so a slow viewer skips
-//! frames and never slows the loop; ordered notices through a
-//! `broadcast`), tick-lateness measurement, and the end of the session
-//! (recording finished, index updated).
+//! A live session's task: the shell around its [`LiveMachine`]. It owns
+//! the 30 Hz tokio interval and the clock, the channels connections use
+//! (commands in; the latest state frame out through a `watch`, so a slow
+//! viewer skips frames and never slows the loop; ordered notices through a
+//! `broadcast`), the recording writer, the Prometheus counters and the
+//! log. It turns each [`Output`] into I/O: a tick is encoded once and the
+//! same JSON goes to the clients' frame and to the recording.
 //!
 //! Missed ticks are *skipped* (`MissedTickBehavior::Skip`): after a stall
 //! the loop resumes on the original 30 Hz grid instead of bursting through
@@ -20,13 +21,34 @@ use axum::extract::ws::Utf8Bytes;
 use tokio::sync::{broadcast, mpsc, watch};
 use tokio::time::{Instant, MissedTickBehavior};
 
-use super::driving::{Driving, LoopCmd, Next, Notice};
 use super::index::Index;
 use super::metrics::Metrics;
-use super::protocol::SessionState;
-use super::store::SessionId;
-use crate::session::messages::SummaryRecord;
+use super::protocol::ServerMsg;
+use crate::recording::store::SessionId;
+use crate::recording::writer::RecordingWriter;
+use crate::session::machine::{Command, LiveMachine, Output, SessionState};
+use crate::session::messages::{Geometry, SummaryRecord};
 use crate::sim::time::TICK_DT_S;
+
+/// Something the loop tells connected clients, encoded once (status
+/// changes in order; these are never skipped, unlike state frames).
+#[derive(Debug, Clone)]
+pub struct Notice(pub Utf8Bytes);
+
+/// Encode a server message. Our own message types always serialise
+/// (floats in them are finite by construction); should one ever fail, the
+/// client gets an error frame and the fault is logged.
+pub fn encode(msg: &ServerMsg) -> Utf8Bytes {
+    match serde_json::to_string(msg) {
+        Ok(s) => s.into(),
+        Err(e) => {
+            tracing::error!("encoding a server message: {e}");
+            Utf8Bytes::from_static(
+                r#"{"type":"error","code":"internal","message":"internal error"}"#,
+            )
+        }
+    }
+}
 
 /// The control period.
 pub const TICK_PERIOD: Duration = Duration::from_nanos((TICK_DT_S * 1e9) as u64);
@@ -58,7 +80,9 @@ pub struct LiveSession {
     pub id: SessionId,
     /// Owner.
     pub owner: String,
-    cmd: mpsc::Sender<LoopCmd>,
+    /// What clients draw (sent on connect).
+    pub geometry: Arc<Geometry>,
+    cmd: mpsc::Sender<Command>,
     snapshot: watch::Receiver<Snapshot>,
     notices: broadcast::Sender<Notice>,
     driver: AtomicBool,
@@ -67,14 +91,14 @@ pub struct LiveSession {
 /// The loop's ends of the channels.
 #[derive(Debug)]
 pub struct LoopChannels {
-    cmd: mpsc::Receiver<LoopCmd>,
+    cmd: mpsc::Receiver<Command>,
     snapshot: watch::Sender<Snapshot>,
     notices: broadcast::Sender<Notice>,
 }
 
 impl LiveSession {
     /// A handle and the channels of its loop.
-    pub fn new(id: SessionId, owner: String) -> (Arc<Self>, LoopChannels) {
+    pub fn new(id: SessionId, owner: String, geometry: Geometry) -> (Arc<Self>, LoopChannels) {
         let (cmd_tx, cmd_rx) = mpsc::channel(COMMAND_QUEUE);
         let (snap_tx, snap_rx) = watch::channel(Snapshot {
             state: SessionState::Created,
@@ -85,6 +109,7 @@ impl LiveSession {
         let live = Arc::new(Self {
             id,
             owner,
+            geometry: Arc::new(geometry),
             cmd: cmd_tx,
             snapshot: snap_rx,
             notices: notice_tx.clone(),
@@ -127,12 +152,12 @@ impl LiveSession {
 
     /// Queue a command without waiting; `false` if the queue is full or the
     /// loop is gone.
-    pub fn try_send(&self, cmd: LoopCmd) -> bool {
+    pub fn try_send(&self, cmd: Command) -> bool {
         self.cmd.try_send(cmd).is_ok()
     }
 
     /// Queue a command, waiting for room; `false` if the loop is gone.
-    pub async fn send(&self, cmd: LoopCmd) -> bool {
+    pub async fn send(&self, cmd: Command) -> bool {
         self.cmd.send(cmd).await.is_ok()
     }
 }
@@ -148,31 +173,147 @@ pub struct Ended {
     pub recording_bytes: Option<u64>,
 }
 
-fn publish(ch: &LoopChannels, driving: &mut Driving, frame: Option<Utf8Bytes>) {
-    for n in driving.take_notices() {
-        // No receiver is fine.
-        let _ = ch.notices.send(n);
-    }
-    let state = driving.state();
-    // Receivers are woken for new frames only (state changes reach them as
-    // notices); the state is updated for `GET` either way.
-    ch.snapshot.send_if_modified(|s| {
-        s.state = state;
-        match &frame {
-            Some(f) => {
-                s.frame = Some(f.clone());
-                true
+/// The shell's side of one session: the machine, the recording writer,
+/// the counters, and what it has told the clients.
+struct Shell {
+    id: SessionId,
+    machine: LiveMachine,
+    writer: Option<RecordingWriter>,
+    metrics: Arc<Metrics>,
+    limit_hits_seen: u64,
+    out: Vec<Output>,
+    ended: Option<(SessionState, &'static str, SummaryRecord, Option<u64>)>,
+}
+
+impl Shell {
+    /// Carry out what the machine asked for: encode, send, record, count, log.
+    async fn apply(&mut self, ch: &LoopChannels) {
+        let mut frame = None;
+        for output in std::mem::take(&mut self.out) {
+            match output {
+                Output::Tick {
+                    time,
+                    record,
+                    state,
+                    lap_time_s,
+                    cones_hit,
+                } => {
+                    self.metrics.ticks.inc();
+                    let hits = self.machine.session().guidance().stats().limit_hits;
+                    self.metrics
+                        .torque_limit_hits
+                        .inc_by(hits.saturating_sub(self.limit_hits_seen));
+                    self.limit_hits_seen = hits;
+                    match serde_json::to_string(&*record) {
+                        Ok(json) => {
+                            frame = Some(state_frame(state, lap_time_s, cones_hit, &json));
+                            if let Some(w) = self.writer.as_mut() {
+                                w.tick(time, *record, json);
+                            }
+                        }
+                        Err(e) => tracing::error!(session = %self.id, "encoding a tick: {e}"),
+                    }
+                }
+                Output::Event(time, event) => {
+                    if let Some(w) = self.writer.as_mut() {
+                        w.event(time, event);
+                    }
+                }
+                Output::Reset => {
+                    self.limit_hits_seen = 0;
+                    if let Some(w) = self.writer.as_mut() {
+                        w.reset();
+                    }
+                }
+                Output::Trip(trip) => {
+                    self.metrics.trip(trip.name());
+                    tracing::warn!(session = %self.id, trip = trip.name(), "watchdog");
+                }
+                Output::Status(state, reason) => status(ch, state, reason),
+                Output::End {
+                    state,
+                    reason,
+                    time,
+                    summary,
+                    completed,
+                } => {
+                    let (summary, bytes) = match self.writer.take() {
+                        Some(w) => match w.finish(time, (*summary).clone(), completed).await {
+                            Ok(f) => (f.summary, Some(f.bytes)),
+                            Err(e) => {
+                                tracing::error!(session = %self.id, "finishing the recording: {e}");
+                                (*summary, None)
+                            }
+                        },
+                        None => (*summary, None),
+                    };
+                    status(ch, state, reason);
+                    notify(
+                        ch,
+                        &ServerMsg::Summary {
+                            summary: summary.clone(),
+                        },
+                    );
+                    self.ended = Some((state, reason, summary, bytes));
+                }
             }
-            None => false,
         }
-    });
+        let state = self.machine.state();
+        // Receivers are woken for new frames only (state changes reach them
+        // as notices); the state is updated for `GET` either way.
+        ch.snapshot.send_if_modified(|s| {
+            s.state = state;
+            match frame.take() {
+                Some(f) => {
+                    s.frame = Some(f);
+                    true
+                }
+                None => false,
+            }
+        });
+    }
+}
+
+/// The state frame around a tick's JSON (the tick is not encoded again).
+fn state_frame(state: SessionState, lap_time_s: f64, cones_hit: u32, tick_json: &str) -> Utf8Bytes {
+    let state = state.name();
+    let lap =
+        serde_json::Number::from_f64(lap_time_s).map_or_else(|| "0".to_owned(), |n| n.to_string());
+    let mut frame = String::with_capacity(tick_json.len() + 96);
+    frame.push_str(r#"{"type":"state","session_state":""#);
+    frame.push_str(state);
+    frame.push_str(r#"","lap_time_s":"#);
+    frame.push_str(&lap);
+    frame.push_str(r#","cones_hit":"#);
+    frame.push_str(&cones_hit.to_string());
+    frame.push_str(r#","tick":"#);
+    frame.push_str(tick_json);
+    frame.push('}');
+    frame.into()
+}
+
+fn status(ch: &LoopChannels, state: SessionState, reason: &str) {
+    notify(
+        ch,
+        &ServerMsg::Status {
+            session_state: state,
+            reason: reason.to_owned(),
+            role: None,
+        },
+    );
+}
+
+fn notify(ch: &LoopChannels, msg: &ServerMsg) {
+    // No receiver is fine.
+    let _ = ch.notices.send(Notice(encode(msg)));
 }
 
 /// Run a session until it ends; then the recording is finished and the
 /// index updated.
 pub async fn run_loop(
     id: SessionId,
-    mut driving: Driving,
+    machine: LiveMachine,
+    writer: RecordingWriter,
     mut ch: LoopChannels,
     index: Index,
     metrics: Arc<Metrics>,
@@ -181,14 +322,21 @@ pub async fn run_loop(
     let mut interval = tokio::time::interval_at(origin + TICK_PERIOD, TICK_PERIOD);
     interval.set_missed_tick_behavior(MissedTickBehavior::Skip);
     let mut last_deadline: Option<Instant> = None;
-    let (state, reason) = loop {
-        let next = tokio::select! {
+    let mut shell = Shell {
+        id,
+        machine,
+        writer: Some(writer),
+        metrics: Arc::clone(&metrics),
+        limit_hits_seen: 0,
+        out: Vec::with_capacity(8),
+        ended: None,
+    };
+    let (state, reason, summary, recording_bytes) = loop {
+        tokio::select! {
             biased;
             cmd = ch.cmd.recv() => {
-                let cmd = cmd.unwrap_or(LoopCmd::Shutdown);
-                let next = driving.command(cmd, origin.elapsed());
-                publish(&ch, &mut driving, None);
-                next
+                let cmd = cmd.unwrap_or(Command::Shutdown);
+                shell.machine.command(cmd, origin.elapsed(), &mut shell.out);
             }
             deadline = interval.tick() => {
                 let now = Instant::now();
@@ -200,30 +348,27 @@ pub async fn run_loop(
                     }
                 }
                 last_deadline = Some(deadline);
-                let (frame, next) = driving.tick(now - origin);
-                publish(&ch, &mut driving, frame);
-                next
+                shell.machine.tick(now - origin, &mut shell.out);
             }
         };
-        if let Next::End(state, reason) = next {
-            break (state, reason);
+        shell.apply(&ch).await;
+        if let Some(ended) = shell.ended.take() {
+            break ended;
         }
     };
-    let (summary, recording_bytes) = driving.end(state, reason).await;
     let row_summary = summary.clone();
     let ix = index.clone();
-    let stored = tokio::task::spawn_blocking(move || {
-        ix.finish(id, state.name(), &row_summary, recording_bytes)
-    })
-    .await;
+    let stored =
+        tokio::task::spawn_blocking(move || ix.finish(id, state, &row_summary, recording_bytes))
+            .await;
     match stored {
         Ok(Ok(())) => {}
         Ok(Err(e)) => tracing::error!(session = %id, "indexing the finished session: {e}"),
         Err(e) => tracing::error!(session = %id, "indexing the finished session: {e}"),
     }
-    publish(&ch, &mut driving, None);
-    // Not a new frame: receivers learn of it when the sender drops.
     ch.snapshot.send_if_modified(|s| {
+        s.state = state;
+        // Not a new frame: receivers learn of it when the sender drops.
         s.ended = Some(reason);
         false
     });

@@ -13,7 +13,6 @@
 
 pub mod auth;
 pub mod config;
-pub mod driving;
 pub mod error;
 pub mod extract;
 pub mod hub;
@@ -23,12 +22,10 @@ pub mod metrics;
 pub mod misc;
 pub mod openapi;
 pub mod protocol;
-pub mod recording;
 pub mod recover;
 pub mod runs;
 pub mod sessions;
 pub mod settings;
-pub mod store;
 pub mod ws;
 
 use std::path::{Path, PathBuf};
@@ -37,7 +34,8 @@ use std::time::Duration;
 
 use axum::Router;
 use tokio::net::TcpListener;
-use tokio::sync::watch;
+use tokio_util::sync::CancellationToken;
+use tokio_util::task::TaskTracker;
 
 use crate::expert::cnn::CnnModel;
 use auth::Auth;
@@ -46,7 +44,8 @@ use hub::Hub;
 use index::Index;
 use metrics::Metrics;
 use runs::Runs;
-use store::Store;
+
+use crate::recording::store::{self, Store};
 
 /// Largest request body, bytes: an inline course is a few KiB; 256 KiB
 /// refuses floods early.
@@ -58,41 +57,6 @@ pub const REQUEST_TIMEOUT: Duration = Duration::from_secs(30);
 
 /// How long shutdown waits for WebSocket tasks to send their close frames.
 pub const WS_CLOSE_WAIT: Duration = Duration::from_secs(5);
-
-/// Counts running tasks (WebSocket connections) so shutdown can wait.
-#[derive(Debug, Default)]
-pub struct TaskCounter {
-    count: watch::Sender<usize>,
-}
-
-/// Held while a counted task runs.
-#[derive(Debug)]
-pub struct TaskGuard(Arc<TaskCounter>);
-
-impl Drop for TaskGuard {
-    fn drop(&mut self) {
-        self.0.count.send_modify(|n| *n = n.saturating_sub(1));
-    }
-}
-
-impl TaskCounter {
-    /// Count one more task until the guard drops.
-    pub fn enter(self: &Arc<Self>) -> TaskGuard {
-        self.count.send_modify(|n| *n += 1);
-        TaskGuard(Arc::clone(self))
-    }
-
-    /// Running tasks.
-    pub fn running(&self) -> usize {
-        *self.count.borrow()
-    }
-
-    /// Wait until none runs.
-    pub async fn idle(&self) {
-        let mut rx = self.count.subscribe();
-        let _ = rx.wait_for(|n| *n == 0).await;
-    }
-}
 
 /// Everything the handlers share.
 #[derive(Debug, Clone)]
@@ -113,8 +77,10 @@ pub struct AppState {
     pub metrics: Arc<Metrics>,
     /// The CNN, if loaded (shared plan).
     pub model: Option<Arc<CnnModel>>,
-    /// WebSocket tasks.
-    pub ws_tasks: Arc<TaskCounter>,
+    /// WebSocket tasks (shutdown waits for their close frames).
+    pub ws_tasks: TaskTracker,
+    /// Cancelled when the server starts shutting down.
+    pub closing: CancellationToken,
     /// The built web app, served with an SPA fallback if present.
     pub web_dir: Option<PathBuf>,
 }
@@ -152,16 +118,18 @@ impl AppState {
                 "crash recovery"
             );
         }
+        let closing = CancellationToken::new();
         Ok(Self {
             auth: Arc::new(Auth::new(&config.auth)),
-            hub: Arc::new(Hub::new(config.limits.max_live_sessions)),
-            runs: Arc::new(Runs::new(config.limits.run_workers)),
+            hub: Arc::new(Hub::new(config.limits.max_live_sessions, closing.clone())),
+            runs: Arc::new(Runs::new(config.limits.run_workers, closing.clone())),
             config: Arc::new(config),
             store,
             index,
             metrics: Arc::new(Metrics::new()),
             model,
-            ws_tasks: Arc::new(TaskCounter::default()),
+            ws_tasks: TaskTracker::new(),
+            closing,
             web_dir: web_dir.filter(|d| d.is_dir()),
         })
     }
@@ -170,14 +138,16 @@ impl AppState {
     /// reason) and wait for automated trials in flight.
     pub async fn shutdown(&self) {
         tracing::info!(live = self.hub.len(), "shutting down");
+        self.closing.cancel();
         self.hub.shutdown().await;
         self.runs.shutdown().await;
-        if tokio::time::timeout(WS_CLOSE_WAIT, self.ws_tasks.idle())
+        self.ws_tasks.close();
+        if tokio::time::timeout(WS_CLOSE_WAIT, self.ws_tasks.wait())
             .await
             .is_err()
         {
             tracing::warn!(
-                open = self.ws_tasks.running(),
+                open = self.ws_tasks.len(),
                 "websockets still open after shutdown wait"
             );
         }

@@ -24,6 +24,7 @@ use super::protocol::{ClientMsg, ServerMsg};
 use super::runs::{RunStarted, RunView};
 use super::sessions::{CreatedSession, SessionView, Trace};
 use super::{AppState, MAX_BODY_BYTES, REQUEST_TIMEOUT, misc, runs, sessions, ws};
+use crate::session::messages::Geometry;
 use axum::Json;
 
 fn routes() -> ApiRouter<AppState> {
@@ -82,6 +83,14 @@ fn routes() -> ApiRouter<AppState> {
             get_with(sessions::trace, |o| {
                 o.summary("The finished recording as JSON, for plots")
                     .response::<200, Json<Trace>>()
+                    .tag("sessions")
+            }),
+        )
+        .api_route(
+            "/api/sessions/{id}/geometry",
+            get_with(sessions::geometry, |o| {
+                o.summary("What to draw: the course, its cones in hit-event order, the car")
+                    .response::<200, Json<Geometry>>()
                     .tag("sessions")
             }),
         )

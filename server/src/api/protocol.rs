@@ -6,7 +6,9 @@ use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
 use crate::session::live::DriverInput;
-use crate::session::messages::{SummaryRecord, TickRecord};
+pub use crate::session::live::MAX_HAND_ANGLE_RAD;
+pub use crate::session::machine::{ControlCommand, SessionState};
+use crate::session::messages::{Geometry, SummaryRecord, TickRecord};
 
 /// Largest client frame the protocol accepts, bytes. An input message is
 /// under 100 bytes; 4 KiB leaves room for any sane client and keeps a
@@ -28,69 +30,6 @@ pub const WS_READ_BUFFER_BYTES: usize = 4096;
 /// `steer_axis` ±1 maps to this hand angle, rad: 450° lock / 2.5 = 180°,
 /// a comfortable range for a mouse or gamepad axis.
 pub const STEER_AXIS_RANGE_RAD: f64 = 450.0 / 2.5 * std::f64::consts::PI / 180.0;
-
-/// Largest |hand angle| accepted, rad (the wheel's lock, 450°, plus margin).
-pub const MAX_HAND_ANGLE_RAD: f64 = 2.0 * std::f64::consts::TAU;
-
-/// Session lifecycle.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
-#[serde(rename_all = "snake_case")]
-pub enum SessionState {
-    /// Waiting for `start`.
-    Created,
-    /// The loop steps at 30 Hz.
-    Running,
-    /// Paused (by the driver, the watchdog or a disconnect).
-    Paused,
-    /// Over, recording finished.
-    Finished,
-    /// Over without finishing (grace period expired, server shut down, crash repaired).
-    Aborted,
-}
-
-impl SessionState {
-    /// The name stored in the index.
-    pub fn name(self) -> &'static str {
-        match self {
-            SessionState::Created => "created",
-            SessionState::Running => "running",
-            SessionState::Paused => "paused",
-            SessionState::Finished => "finished",
-            SessionState::Aborted => "aborted",
-        }
-    }
-
-    /// Over.
-    pub fn is_over(self) -> bool {
-        matches!(self, SessionState::Finished | SessionState::Aborted)
-    }
-}
-
-/// A driver's control command.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
-#[serde(rename_all = "snake_case")]
-pub enum ControlCommand {
-    /// Start (or resume after a pause).
-    Start,
-    /// Pause: the simulation stops.
-    Pause,
-    /// Back to the start line (the recording goes on).
-    Reset,
-    /// End the session: summary, recording finished.
-    Finish,
-}
-
-impl ControlCommand {
-    /// Name as recorded.
-    pub fn name(self) -> &'static str {
-        match self {
-            ControlCommand::Start => "start",
-            ControlCommand::Pause => "pause",
-            ControlCommand::Reset => "reset",
-            ControlCommand::Finish => "finish",
-        }
-    }
-}
 
 /// Client → server.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
@@ -144,6 +83,12 @@ pub enum ServerMsg {
         #[serde(default, skip_serializing_if = "Option::is_none")]
         role: Option<String>,
     },
+    /// On connect, after the first status: what to draw (course, cones in
+    /// hit-event order, the car).
+    Meta {
+        /// The geometry.
+        geometry: Geometry,
+    },
     /// The end: the run's metrics.
     Summary {
         /// The summary record (as recorded).
@@ -193,17 +138,6 @@ pub enum Incoming {
     Control(ControlCommand),
 }
 
-fn unit(name: &str, v: f64) -> Result<f64, Refusal> {
-    if (0.0..=1.0).contains(&v) {
-        Ok(v)
-    } else {
-        Err(refuse(
-            "bad_value",
-            format!("{name} must be in [0, 1], got {v}"),
-        ))
-    }
-}
-
 /// Parse and check one text frame.
 pub fn parse_client(text: &str) -> Result<Incoming, Refusal> {
     if text.len() > MAX_WS_MESSAGE_BYTES {
@@ -232,13 +166,7 @@ pub fn parse_client(text: &str) -> Result<Incoming, Refusal> {
                         "give hand_angle_rad or steer_axis, not both",
                     ));
                 }
-                (Some(a), None) if a.is_finite() && a.abs() <= MAX_HAND_ANGLE_RAD => Some(a),
-                (Some(a), None) => {
-                    return Err(refuse(
-                        "bad_value",
-                        format!("hand_angle_rad must be within ±{MAX_HAND_ANGLE_RAD:.3}, got {a}"),
-                    ));
-                }
+                (Some(a), None) => Some(a),
                 (None, Some(s)) if (-1.0..=1.0).contains(&s) => Some(s * STEER_AXIS_RANGE_RAD),
                 (None, Some(s)) => {
                     return Err(refuse(
@@ -248,11 +176,10 @@ pub fn parse_client(text: &str) -> Result<Incoming, Refusal> {
                 }
                 (None, None) => None,
             };
-            Ok(Incoming::Input(DriverInput {
-                hand_angle_rad: hand,
-                throttle: unit("throttle", throttle)?,
-                brake: unit("brake", brake)?,
-            }))
+            // The one check of a person's input; the session trusts it.
+            DriverInput::new(hand, throttle, brake)
+                .map(Incoming::Input)
+                .map_err(|e| refuse("bad_value", e.to_string()))
         }
     }
 }
@@ -266,23 +193,21 @@ mod tests {
         let i = parse_client(r#"{"type":"input","hand_angle_rad":0.1,"throttle":0.3,"brake":0}"#);
         assert_eq!(
             i,
-            Ok(Incoming::Input(DriverInput {
-                hand_angle_rad: Some(0.1),
-                throttle: 0.3,
-                brake: 0.0
-            }))
+            DriverInput::new(Some(0.1), 0.3, 0.0)
+                .map(Incoming::Input)
+                .map_err(|_| refuse("", ""))
         );
         let Ok(Incoming::Input(a)) = parse_client(r#"{"type":"input","steer_axis":-0.5}"#) else {
             panic!("steer_axis frame refused");
         };
-        assert_eq!(a.hand_angle_rad, Some(-0.5 * STEER_AXIS_RANGE_RAD));
+        assert_eq!(a.hand_angle_rad(), Some(-0.5 * STEER_AXIS_RANGE_RAD));
         assert!((STEER_AXIS_RANGE_RAD - std::f64::consts::PI).abs() < 1e-12);
         assert_eq!(
             parse_client(r#"{"type":"control","command":"finish"}"#),
             Ok(Incoming::Control(ControlCommand::Finish))
         );
         let hands_off = parse_client(r#"{"type":"input","hand_angle_rad":null}"#);
-        assert_eq!(hands_off, Ok(Incoming::Input(DriverInput::default())));
+        assert_eq!(hands_off, Ok(Incoming::Input(DriverInput::RELEASED)));
     }
 
     #[test]

@@ -7,8 +7,10 @@
 
 use super::index::{Index, IndexError, SessionRow};
 use super::sessions::now_ms;
-use super::store::{SessionId, Store, StoreError};
-use crate::session::repair::repair;
+use super::settings::SessionSettings;
+use crate::recording::repair::{RepairError, repair};
+use crate::recording::store::{SessionId, Store, StoreError};
+use crate::session::machine::SessionState;
 
 /// What recovery did.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
@@ -32,36 +34,51 @@ pub enum RecoverError {
     Index(#[from] IndexError),
 }
 
-fn repair_one(store: &Store, index: &Index, id: SessionId) -> Result<(), String> {
+/// Why one recording could not be repaired.
+#[derive(Debug, thiserror::Error)]
+enum RepairOneError {
+    #[error(transparent)]
+    Repair(#[from] RepairError),
+    #[error(transparent)]
+    Store(#[from] StoreError),
+    #[error(transparent)]
+    Index(#[from] IndexError),
+    #[error("{path}: {source}")]
+    Io {
+        path: std::path::PathBuf,
+        source: std::io::Error,
+    },
+}
+
+fn repair_one(store: &Store, index: &Index, id: SessionId) -> Result<(), RepairOneError> {
     let partial = store.partial_path(id);
     let tmp = store.repairing_path(id);
-    let repaired = repair(&partial, &tmp).map_err(|e| e.to_string())?;
-    let path = store.publish(&tmp, id).map_err(|e| e.to_string())?;
-    std::fs::remove_file(&partial).map_err(|e| format!("{}: {e}", partial.display()))?;
+    let repaired = repair(&partial, &tmp)?;
+    let path = store.publish(&tmp, id)?;
+    std::fs::remove_file(&partial).map_err(|source| RepairOneError::Io {
+        path: partial.clone(),
+        source,
+    })?;
     let bytes = std::fs::metadata(&path).map(|m| m.len()).ok();
-    let known = index.get(id).map_err(|e| e.to_string())?.is_some();
+    let known = index.get(id)?.is_some();
     if !known {
         // The index lost it (or never had it): list it for instructors.
-        let meta = repaired.meta.as_ref();
-        index
-            .put(&SessionRow {
-                id,
-                owner: "recovered".into(),
-                trainee: "recovered".into(),
-                mode: meta.map_or("unknown".into(), |m| m.mode.clone()),
-                course: meta.map_or("unknown".into(), |m| m.course.name.clone()),
-                created_at_ms: now_ms(),
-                state: "aborted".into(),
-                settings: meta.map_or(serde_json::Value::Null, |m| m.parameters.clone()),
-                summary: None,
-                run_id: None,
-                recording_bytes: None,
-            })
-            .map_err(|e| e.to_string())?;
+        let settings = SessionSettings::recovered(repaired.meta.as_ref());
+        index.put(&SessionRow {
+            id,
+            owner: "recovered".into(),
+            trainee: "recovered".into(),
+            mode: settings.mode,
+            course: settings.course.clone(),
+            created_at_ms: now_ms(),
+            state: SessionState::Aborted,
+            settings,
+            summary: None,
+            run_id: None,
+            recording_bytes: None,
+        })?;
     }
-    index
-        .finish(id, "aborted", &repaired.summary, bytes)
-        .map_err(|e| e.to_string())?;
+    index.finish(id, SessionState::Aborted, &repaired.summary, bytes)?;
     tracing::warn!(
         session = %id,
         messages = repaired.messages,
@@ -83,13 +100,13 @@ pub fn recover(store: &Store, index: &Index) -> Result<Recovery, RecoverError> {
                 if let Err(e) = std::fs::rename(store.partial_path(id), &damaged) {
                     tracing::error!(session = %id, "moving the damaged recording aside: {e}");
                 }
-                let _ = index.set_state(id, "aborted");
+                let _ = index.set_state(id, SessionState::Aborted);
                 out.damaged.push(id);
             }
         }
     }
     for id in index.unfinished()? {
-        index.set_state(id, "aborted")?;
+        index.set_state(id, SessionState::Aborted)?;
         out.closed += 1;
     }
     Ok(out)

@@ -9,7 +9,7 @@
 use std::collections::HashMap;
 use std::fs::File;
 use std::io::BufWriter;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::num::NonZeroUsize;
 use std::sync::{Arc, Mutex};
 
 use axum::Json;
@@ -17,21 +17,29 @@ use axum::extract::{Path, State};
 use axum::http::StatusCode;
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
-use tokio::sync::{Semaphore, watch};
+use tokio::sync::Semaphore;
+use tokio_util::sync::CancellationToken;
+use tokio_util::task::TaskTracker;
 
 use super::AppState;
 use super::auth::Caller;
 use super::error::{ApiError, ApiResult};
 use super::extract::ApiJson;
-use super::index::{Index, SessionRow};
+use super::index::{Index, IndexError, SessionRow};
 use super::sessions::{IdPath, blocking, now_ms, rfc3339};
-use super::settings::{CourseChoice, check_name, expert_choice};
-use super::store::{SessionId, Store};
-use crate::expert::styles;
-use crate::session::batch::{BatchSummary, GuidanceChoice, SpeedSpec, TrialMode, TrialPlan};
+use super::settings::{CourseChoice, SessionSettings, check_name, expert_or_default};
+use crate::expert::cnn::CnnModel;
+use crate::recording::recorder::{RecordError, Recorder};
+use crate::recording::store::{SessionId, Store, StoreError};
+use crate::session::batch::{BatchSummary, Executor, Job, Next, Ran, StopRule, TickSink};
+use crate::session::machine::SessionState;
+use crate::session::messages::TickRecord;
 use crate::session::metrics::TrialMetrics;
-use crate::session::recorder::Recorder;
-use crate::session::trial::run_trial;
+use crate::session::spec::{
+    DriverChoice, ExpertChoice, GuidanceChoice, Mode, SessionSpec, SpecError, SpeedSpec, TrialPlan,
+};
+use crate::sim::plant::PlantParams;
+use crate::sim::time::SimTime;
 
 /// Most trials in one run (the paper's protocol is 17).
 pub const MAX_RUN_TRIALS: usize = 200;
@@ -46,10 +54,10 @@ pub struct CreateRun {
     /// Number of trials, 1–200.
     pub trials: usize,
     /// Who drives.
-    pub mode: TrialMode,
+    pub mode: Mode,
     /// Simulated driver of trainee/demo trials (default `novice` / `d1`).
     #[serde(default)]
-    pub driver: Option<String>,
+    pub driver: Option<DriverChoice>,
     /// Guidance of trainee trials (default `fixed`).
     #[serde(default)]
     pub guidance: Option<GuidanceChoice>,
@@ -59,9 +67,9 @@ pub struct CreateRun {
     /// Batch seed (default 1, like the CLI).
     #[serde(default)]
     pub seed: Option<u64>,
-    /// θd source: `cnn` (default with a model) or `d1`…`d4`.
+    /// θd source (default `cnn` with a model, else `d1`).
     #[serde(default)]
-    pub expert: Option<String>,
+    pub expert: Option<ExpertChoice>,
 }
 
 /// Run status.
@@ -125,20 +133,24 @@ pub struct RunStarted {
 /// The pool and the runs in progress.
 #[derive(Debug)]
 pub struct Runs {
+    /// One permit per worker thread; a run holds as many as it uses.
     pool: Arc<Semaphore>,
+    workers: usize,
     active: Mutex<HashMap<SessionId, RunView>>,
-    running: watch::Sender<usize>,
-    closing: AtomicBool,
+    tasks: TaskTracker,
+    closing: CancellationToken,
 }
 
 impl Runs {
-    /// A pool of `workers`.
-    pub fn new(workers: usize) -> Self {
+    /// A pool of `workers` threads, closing when `closing` is cancelled.
+    pub fn new(workers: usize, closing: CancellationToken) -> Self {
+        let workers = workers.max(1);
         Self {
-            pool: Arc::new(Semaphore::new(workers.max(1))),
+            pool: Arc::new(Semaphore::new(workers)),
+            workers,
             active: Mutex::new(HashMap::new()),
-            running: watch::Sender::new(0),
-            closing: AtomicBool::new(false),
+            tasks: TaskTracker::new(),
+            closing,
         }
     }
 
@@ -148,157 +160,216 @@ impl Runs {
 
     /// Start no new trial; wait for the trials in flight.
     pub async fn shutdown(&self) {
-        self.closing.store(true, Ordering::Release);
-        let mut rx = self.running.subscribe();
-        let _ = rx.wait_for(|n| *n == 0).await;
+        self.closing.cancel();
+        self.tasks.close();
+        self.tasks.wait().await;
     }
 }
 
-fn plan_for(req: &CreateRun, state: &AppState) -> ApiResult<TrialPlan> {
+/// Why a trial of a run failed.
+#[derive(Debug, thiserror::Error)]
+pub enum TrialError {
+    /// The trial's spec was refused.
+    #[error("building the trial: {0}")]
+    Spec(#[from] SpecError),
+    /// Its recording failed.
+    #[error("recording: {0}")]
+    Record(#[from] RecordError),
+    /// The index failed.
+    #[error(transparent)]
+    Index(#[from] IndexError),
+    /// The store failed.
+    #[error(transparent)]
+    Store(#[from] StoreError),
+    /// A file failed.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: std::path::PathBuf,
+        /// The error.
+        source: std::io::Error,
+    },
+    /// The server shut down before the trial started.
+    #[error("the server shut down")]
+    ShutDown,
+}
+
+fn plan_for(req: &CreateRun, has_model: bool) -> ApiResult<TrialPlan> {
     if !(1..=MAX_RUN_TRIALS).contains(&req.trials) {
         return Err(ApiError::BadRequest(format!(
             "trials must be 1 to {MAX_RUN_TRIALS}"
         )));
     }
     let (course, _) = CourseChoice::resolve(req.course.as_ref())?;
-    let (expert, _) = expert_choice(req.expert.as_deref(), state.model.as_ref())?;
-    let default_driver = if req.mode == TrialMode::Demo {
-        "d1"
-    } else {
-        "novice"
+    let driver = match req.mode {
+        Mode::Autopilot => None,
+        Mode::Demo => Some(req.driver.unwrap_or(DriverChoice::D1).into()),
+        Mode::Trainee => Some(req.driver.unwrap_or(DriverChoice::Novice).into()),
     };
-    let name = req.driver.as_deref().unwrap_or(default_driver);
-    let driver = styles::by_name(name).ok_or_else(|| {
-        ApiError::BadRequest(format!(
-            "unknown driver `{}`: expected novice, d1, d2, d3 or d4",
-            name.chars().take(40).collect::<String>()
-        ))
-    })?;
-    let speed = req.speed.clone().unwrap_or(SpeedSpec::Random);
-    // Check the profile once (it is per trial only for `random`).
-    speed
-        .profile(&mut rand::SeedableRng::seed_from_u64(0))
-        .map_err(|e| ApiError::BadRequest(format!("speed: {e}")))?;
-    Ok(TrialPlan {
+    let spec = SessionSpec {
         mode: req.mode,
         course,
-        speed,
-        expert,
+        expert: Some(expert_or_default(req.expert, has_model)),
         driver,
-        guidance: req.guidance.unwrap_or_default(),
+        guidance: req.guidance.unwrap_or_default().into(),
+        speed: req.speed.clone().unwrap_or_default(),
+        seed: 0,
+        plant: PlantParams::default(),
+        label: Default::default(),
+    };
+    spec.validate()
+        .map_err(|e| ApiError::BadRequest(e.to_string()))?;
+    Ok(TrialPlan {
+        spec,
         seed: req.seed.unwrap_or(1),
     })
 }
 
-struct TrialJob {
-    plan: Arc<TrialPlan>,
-    trial: usize,
+/// What a run's trials share.
+struct RunContext {
+    plan: TrialPlan,
+    model: Option<Arc<CnnModel>>,
     run_id: SessionId,
     owner: String,
+    course: String,
     store: Store,
     index: Index,
+    runs: Arc<Runs>,
+    metrics: Arc<super::metrics::Metrics>,
 }
 
-fn run_one(job: TrialJob) -> Result<TrialResult, String> {
-    let id = SessionId::new();
-    let session = job.plan.session(job.trial).map_err(|e| e.to_string())?;
-    let seed = job.plan.trial_seed(job.trial);
-    let row = SessionRow {
-        id,
-        owner: job.owner.clone(),
-        trainee: job.owner.clone(),
-        mode: job.plan.mode.name().to_owned(),
-        course: job.plan.course.name.clone(),
-        created_at_ms: now_ms(),
-        state: "running".into(),
-        settings: serde_json::json!({
-            "mode": job.plan.mode, "trial": job.trial, "seed": seed,
-            "speed": job.plan.speed, "guidance": job.plan.guidance, "run_id": job.run_id,
-        }),
-        summary: None,
-        run_id: Some(job.run_id),
-        recording_bytes: None,
-    };
-    job.index.put(&row).map_err(|e| e.to_string())?;
-    let partial = job.store.partial_path(id);
-    let file = File::create(&partial).map_err(|e| format!("{}: {e}", partial.display()))?;
-    let recorder = Recorder::new(BufWriter::new(file)).map_err(|e| e.to_string())?;
-    let outcome = run_trial(session, Some(recorder)).map_err(|e| e.to_string())?;
-    let path = job.store.publish(&partial, id).map_err(|e| e.to_string())?;
-    let bytes = std::fs::metadata(&path).map(|m| m.len()).ok();
-    job.index
-        .finish(id, "finished", &outcome.summary, bytes)
-        .map_err(|e| e.to_string())?;
-    Ok(TrialResult {
-        trial: job.trial,
-        seed,
-        session_id: id,
-        metrics: outcome.metrics,
-    })
+/// A trial's recording in progress.
+struct TrialRecording {
+    id: SessionId,
+    recorder: Recorder<BufWriter<File>>,
 }
 
-async fn drive(state: AppState, plan: Arc<TrialPlan>, run_id: SessionId, owner: String) {
-    let runs = Arc::clone(&state.runs);
-    let n = runs.active().get(&run_id).map_or(0, |r| r.request.trials);
-    let mut jobs = tokio::task::JoinSet::new();
-    for trial in 0..n {
-        let job = TrialJob {
-            plan: Arc::clone(&plan),
-            trial,
-            run_id,
-            owner: owner.clone(),
-            store: state.store.clone(),
-            index: state.index.clone(),
-        };
-        let (pool, runs) = (Arc::clone(&runs.pool), Arc::clone(&runs));
-        jobs.spawn(async move {
-            let _permit = pool.acquire_owned().await.map_err(|e| e.to_string())?;
-            if runs.closing.load(Ordering::Acquire) {
-                return Err("the server shut down".to_owned());
-            }
-            tokio::task::spawn_blocking(move || run_one(job))
-                .await
-                .map_err(|e| e.to_string())?
-        });
+impl TickSink for TrialRecording {
+    type Error = RecordError;
+    fn tick(&mut self, tick: &TickRecord) -> Result<(), RecordError> {
+        self.recorder.tick(SimTime::from_ticks(tick.tick), tick)
     }
-    let mut error = None;
-    while let Some(done) = jobs.join_next().await {
-        match done.map_err(|e| e.to_string()).and_then(|r| r) {
-            Ok(result) => {
-                state.metrics.trials.inc();
-                if let Some(view) = runs.active().get_mut(&run_id) {
-                    view.trials.push(result);
-                    view.trials.sort_by_key(|t| t.trial);
-                    view.trials_done = view.trials.len();
+}
+
+impl RunContext {
+    fn open(&self, trial: usize) -> Result<Job<TrialRecording>, TrialError> {
+        if self.runs.closing.is_cancelled() {
+            return Err(TrialError::ShutDown);
+        }
+        let spec = self.plan.trial(trial);
+        let session = spec.build(self.model.as_ref())?;
+        let id = SessionId::new();
+        let row = SessionRow {
+            id,
+            owner: self.owner.clone(),
+            trainee: self.owner.clone(),
+            mode: spec.mode,
+            course: self.course.clone(),
+            created_at_ms: now_ms(),
+            state: SessionState::Running,
+            settings: SessionSettings::of(&spec, self.course.clone(), Some(trial)),
+            summary: None,
+            run_id: Some(self.run_id),
+            recording_bytes: None,
+        };
+        self.index.put(&row)?;
+        let partial = self.store.partial_path(id);
+        let file = File::create(&partial).map_err(|source| TrialError::Io {
+            path: partial.clone(),
+            source,
+        })?;
+        let mut recorder = Recorder::new(BufWriter::new(file))?;
+        recorder.meta(SimTime::default(), &session.meta())?;
+        Ok(Job {
+            session,
+            stop: StopRule::TRIAL,
+            sink: TrialRecording { id, recorder },
+        })
+    }
+
+    fn close(
+        &self,
+        trial: usize,
+        ran: Ran<TrialRecording>,
+    ) -> Result<Next<(), TrialRecording>, TrialError> {
+        let TrialRecording { id, recorder } = ran.sink;
+        let partial = self.store.partial_path(id);
+        let time = ran.session.run().state().time;
+        let writer = recorder.finish(time, &ran.summary)?;
+        writer.into_inner().map_err(|e| TrialError::Io {
+            path: partial.clone(),
+            source: e.into_error(),
+        })?;
+        let path = self.store.publish(&partial, id)?;
+        let bytes = std::fs::metadata(&path).map(|m| m.len()).ok();
+        self.index
+            .finish(id, SessionState::Finished, &ran.summary, bytes)?;
+        self.metrics.trials.inc();
+        let result = TrialResult {
+            trial,
+            seed: self.plan.trial_seed(trial),
+            session_id: id,
+            metrics: ran.metrics,
+        };
+        if let Some(view) = self.runs.active().get_mut(&self.run_id) {
+            view.trials.push(result);
+            view.trials.sort_by_key(|t| t.trial);
+            view.trials_done = view.trials.len();
+        }
+        Ok(Next::Done(()))
+    }
+}
+
+async fn drive(ctx: RunContext, trials: usize) {
+    let runs = Arc::clone(&ctx.runs);
+    let run_id = ctx.run_id;
+    let index = ctx.index.clone();
+    let threads = trials.clamp(1, runs.workers);
+    let permits = u32::try_from(threads).unwrap_or(1);
+    let outcome = match Arc::clone(&runs.pool).acquire_many_owned(permits).await {
+        Ok(permit) => {
+            let done = tokio::task::spawn_blocking(move || {
+                let _permit = permit;
+                let exec = Executor {
+                    threads: NonZeroUsize::new(threads).unwrap_or(NonZeroUsize::MIN),
+                    ..Executor::default()
+                };
+                exec.run(trials, &|i| ctx.open(i), &|i, ran| ctx.close(i, ran))
+            })
+            .await;
+            match done {
+                Ok(Ok(_)) => None,
+                Ok(Err(e)) => Some(e.to_string()),
+                Err(e) => {
+                    tracing::error!(run = %run_id, "run worker: {e}");
+                    Some("internal error".to_owned())
                 }
             }
-            Err(e) => {
-                error.get_or_insert(e);
-            }
         }
-    }
+        Err(_) => Some(TrialError::ShutDown.to_string()),
+    };
     let view = runs.active().remove(&run_id);
     if let Some(mut view) = view {
         let metrics: Vec<TrialMetrics> = view.trials.iter().map(|t| t.metrics.clone()).collect();
         view.summary = Some(BatchSummary::of(&metrics));
-        view.status = if error.is_some() {
+        view.status = if outcome.is_some() {
             RunStatus::Failed
         } else {
             RunStatus::Done
         };
-        view.error = error;
+        view.error = outcome;
         tracing::info!(run = %run_id, trials = view.trials_done, status = ?view.status, "run ended");
-        let index = state.index.clone();
         let created = now_ms();
         let stored = tokio::task::spawn_blocking(move || {
             index.put_run(run_id, &view.owner.clone(), created, &view)
         })
         .await;
-        if !matches!(stored, Ok(Ok(()))) {
-            tracing::error!(run = %run_id, "storing the run's results failed");
+        match stored {
+            Ok(Ok(())) => {}
+            Ok(Err(e)) => tracing::error!(run = %run_id, "storing the run's results: {e}"),
+            Err(e) => tracing::error!(run = %run_id, "storing the run's results: {e}"),
         }
     }
-    runs.running.send_modify(|n| *n = n.saturating_sub(1));
 }
 
 /// `POST /api/runs`.
@@ -308,11 +379,16 @@ pub async fn create(
     ApiJson(req): ApiJson<CreateRun>,
 ) -> ApiResult<(StatusCode, Json<RunStarted>)> {
     check_name("owner", &caller.name)?;
-    if state.runs.closing.load(Ordering::Acquire) {
+    if state.runs.closing.is_cancelled() {
         return Err(ApiError::ShuttingDown);
     }
-    let plan = Arc::new(plan_for(&req, &state)?);
+    let plan = plan_for(&req, state.model.is_some())?;
+    if plan.spec.expert == Some(ExpertChoice::Cnn) && state.model.is_none() {
+        return Err(ApiError::BadRequest(SpecError::NoModel.to_string()));
+    }
+    let (_, course) = CourseChoice::resolve(req.course.as_ref())?;
     let id = SessionId::new();
+    let trials = req.trials;
     let view = RunView {
         id,
         owner: caller.name.clone(),
@@ -325,9 +401,19 @@ pub async fn create(
         error: None,
     };
     state.runs.active().insert(id, view);
-    state.runs.running.send_modify(|n| *n += 1);
     tracing::info!(run = %id, owner = %caller.name, "run started");
-    tokio::spawn(drive(state.clone(), plan, id, caller.name.clone()));
+    let ctx = RunContext {
+        plan,
+        model: state.model.clone(),
+        run_id: id,
+        owner: caller.name.clone(),
+        course,
+        store: state.store.clone(),
+        index: state.index.clone(),
+        runs: Arc::clone(&state.runs),
+        metrics: Arc::clone(&state.metrics),
+    };
+    state.runs.tasks.spawn(drive(ctx, trials));
     Ok((
         StatusCode::ACCEPTED,
         Json(RunStarted {

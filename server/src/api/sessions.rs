@@ -15,17 +15,17 @@ use time::format_description::well_known::Rfc3339;
 
 use super::AppState;
 use super::auth::Caller;
-use super::driving::Driving;
 use super::error::{ApiError, ApiResult};
 use super::extract::ApiJson;
 use super::index::{Filter, SessionRow};
 use super::live::LiveSession;
-use super::protocol::SessionState;
-use super::recording::RecordingWriter;
-use super::settings::CreateSession;
-use super::store::SessionId;
-use crate::session::messages::{Event, MetaRecord, SummaryRecord, TickRecord, topics};
-use crate::session::reader::read_topic;
+use super::settings::{CreateSession, SessionSettings};
+use crate::recording::reader::{read_tick_records, read_topic};
+use crate::recording::store::SessionId;
+use crate::recording::writer::RecordingWriter;
+use crate::session::machine::{LiveMachine, SessionState};
+use crate::session::messages::{Event, Geometry, MetaRecord, SummaryRecord, TickRecord, topics};
+use crate::session::spec::Mode;
 
 /// Most sessions one listing returns.
 pub const MAX_LIST: u32 = 1000;
@@ -40,7 +40,7 @@ pub struct IdPath {
 impl IdPath {
     /// The parsed id.
     pub fn parse(&self) -> Result<SessionId, ApiError> {
-        SessionId::parse(&self.id)
+        Ok(SessionId::parse(&self.id)?)
     }
 }
 
@@ -53,8 +53,8 @@ pub struct SessionView {
     pub owner: String,
     /// Trainee.
     pub trainee: String,
-    /// trainee / autopilot / demo.
-    pub mode: String,
+    /// Who drives.
+    pub mode: Mode,
     /// Course name.
     pub course: String,
     /// Creation time, RFC 3339.
@@ -64,7 +64,7 @@ pub struct SessionView {
     /// Has a running loop (WebSocket available).
     pub live: bool,
     /// Settings in force.
-    pub settings: serde_json::Value,
+    pub settings: SessionSettings,
     /// Summary metrics once over.
     pub summary: Option<SummaryRecord>,
     /// The automated run it belongs to.
@@ -82,6 +82,8 @@ pub struct CreatedSession {
     pub ws_url: String,
     /// The session.
     pub session: SessionView,
+    /// What to draw: course, cones in hit-event order, the car.
+    pub geometry: Geometry,
 }
 
 /// Listing filters.
@@ -91,7 +93,7 @@ pub struct ListQuery {
     /// Only this trainee's.
     pub trainee: Option<String>,
     /// Only this mode.
-    pub mode: Option<String>,
+    pub mode: Option<Mode>,
     /// Created at or after (RFC 3339).
     pub since: Option<String>,
     /// Created before (RFC 3339).
@@ -127,13 +129,7 @@ fn parse_time(what: &str, s: &str) -> Result<i64, ApiError> {
 pub fn view(row: SessionRow, live: Option<&LiveSession>) -> SessionView {
     let state = match live {
         Some(l) => l.state(),
-        None => match row.state.as_str() {
-            "finished" => SessionState::Finished,
-            "created" => SessionState::Created,
-            "running" => SessionState::Running,
-            "paused" => SessionState::Paused,
-            _ => SessionState::Aborted,
-        },
+        None => row.state,
     };
     SessionView {
         id: row.id,
@@ -198,45 +194,44 @@ pub async fn create(
         ));
     }
     state.hub.admit()?;
-    let resolved = req.resolve(&caller.name, state.model.as_ref())?;
+    let parsed = req.parse(&caller.name, state.model.is_some())?;
+    let session = parsed
+        .spec
+        .build(state.model.as_ref())
+        .map_err(|e| ApiError::BadRequest(e.to_string()))?;
     let id = SessionId::new();
     let row = SessionRow {
         id,
         owner: caller.name.clone(),
-        trainee: resolved.trainee.clone(),
-        mode: req.mode.name().to_owned(),
-        course: resolved.course.clone(),
+        trainee: parsed.trainee.clone(),
+        mode: req.mode,
+        course: parsed.course.clone(),
         created_at_ms: now_ms(),
-        state: SessionState::Created.name().to_owned(),
-        settings: resolved.settings.clone(),
+        state: SessionState::Created,
+        settings: SessionSettings::of(&parsed.spec, parsed.course, None),
         summary: None,
         run_id: None,
         recording_bytes: None,
     };
-    let meta: MetaRecord = resolved.session.meta();
-    let (store, index, metrics, put) = (
+    let meta: MetaRecord = session.meta();
+    let (store, index, dropped, put) = (
         state.store.clone(),
         state.index.clone(),
-        Arc::clone(&state.metrics),
+        state.metrics.recording_dropped.clone(),
         row.clone(),
     );
     let writer = blocking(move || {
         index.put(&put).map_err(ApiError::internal)?;
-        RecordingWriter::start(&store, id, &meta, metrics).map_err(ApiError::internal)
+        RecordingWriter::start(&store, id, &meta, dropped).map_err(ApiError::internal)
     })
     .await?;
-    let (live, channels) = LiveSession::new(id, caller.name.clone());
-    let driving = Driving::new(
-        resolved.session,
-        writer,
-        state.config.watchdog,
-        resolved.expects_input,
-        Arc::clone(&state.metrics),
-        std::time::Duration::ZERO,
-    );
+    let geometry = Geometry::of(&parsed.spec.course, &parsed.spec.plant);
+    let (live, channels) = LiveSession::new(id, caller.name.clone(), geometry.clone());
+    let machine = LiveMachine::new(session, state.config.watchdog, std::time::Duration::ZERO);
     state.hub.start(
         Arc::clone(&live),
-        driving,
+        machine,
+        writer,
         channels,
         state.index.clone(),
         Arc::clone(&state.metrics),
@@ -246,6 +241,7 @@ pub async fn create(
         id,
         ws_url: ws_url(&headers, id),
         session: view(row, Some(&live)),
+        geometry,
     };
     Ok((StatusCode::CREATED, Json(body)))
 }
@@ -348,6 +344,8 @@ pub async fn recording_path(
 pub struct Trace {
     /// The run's parameters.
     pub meta: Option<MetaRecord>,
+    /// What to draw (from the recorded course and plant).
+    pub geometry: Option<Geometry>,
     /// Every tick.
     pub ticks: Vec<TickRecord>,
     /// Every event (also inside the ticks; here with those between ticks).
@@ -365,14 +363,45 @@ pub async fn trace(
     let id = p.parse()?;
     let path = recording_path(&state, &caller, id).await?;
     let trace = blocking(move || {
-        let bad = |e: crate::session::reader::ReadError| ApiError::internal(e);
+        let bad = |e: crate::recording::reader::ReadError| ApiError::internal(e);
+        let meta: Option<MetaRecord> = read_topic(&path, topics::META).map_err(bad)?.pop();
         Ok(Trace {
-            meta: read_topic(&path, topics::META).map_err(bad)?.pop(),
-            ticks: read_topic(&path, topics::TICK).map_err(bad)?,
+            geometry: meta.as_ref().map(|m| Geometry::of(&m.course, &m.plant)),
+            meta,
+            ticks: read_tick_records(&path).map_err(bad)?,
             events: read_topic(&path, topics::EVENT).map_err(bad)?,
             summary: read_topic(&path, topics::SUMMARY).map_err(bad)?.pop(),
         })
     })
     .await?;
     Ok(Json(trace))
+}
+
+/// `GET /api/sessions/{id}/geometry`: what to draw — live sessions from
+/// their spec, finished ones from their recording's meta record.
+pub async fn geometry(
+    State(state): State<AppState>,
+    caller: Caller,
+    Path(p): Path<IdPath>,
+) -> ApiResult<Json<Geometry>> {
+    let id = p.parse()?;
+    visible(&state, &caller, id).await?;
+    if let Some(live) = state.hub.get(id) {
+        return Ok(Json((*live.geometry).clone()));
+    }
+    let path = state.store.recording(id).ok_or(ApiError::NotFound {
+        what: "recording",
+        id: id.to_string(),
+    })?;
+    let meta: Option<MetaRecord> = blocking(move || {
+        Ok(read_topic(&path, topics::META)
+            .map_err(ApiError::internal)?
+            .pop())
+    })
+    .await?;
+    let meta = meta.ok_or(ApiError::NotFound {
+        what: "meta record of recording",
+        id: id.to_string(),
+    })?;
+    Ok(Json(Geometry::of(&meta.course, &meta.plant)))
 }

@@ -1,23 +1,18 @@
 //! Request bodies that describe a session (`POST /api/sessions`) and how
-//! they resolve into a [`Session`]: course by name or inline, guidance,
-//! speed, expert, seed — validated, with the defaults of each mode, and
-//! the resolved settings that are stored with the session.
+//! they parse into a [`SessionSpec`]: course by name or inline, and the
+//! defaults of each mode. The spec is built by `session::spec`; what is
+//! stored with the session is [`SessionSettings`], typed, so the web app
+//! gets generated types instead of casts.
 
-use std::sync::Arc;
-
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
 use super::config::MAX_NAME_CHARS;
 use super::error::ApiError;
-use crate::expert::cnn::CnnModel;
-use crate::expert::driver::HumanDriver;
-use crate::expert::styles;
-use crate::guidance::{AuthorityMode, FadingParams, GuidanceConfig};
-use crate::session::batch::{ExpertChoice, GuidanceChoice, SpeedSpec, TrialMode};
-use crate::session::live::{Pilot, Session, SessionSetup, SpeedControl};
+use crate::guidance::GuidanceConfig;
+use crate::session::spec::{
+    DriverChoice, ExpertChoice, GuidanceSpec, Mode, SessionSpec, SpeedSpec,
+};
 use crate::sim::course::{BUILTIN_COURSES, Course};
 use crate::sim::plant::PlantParams;
 
@@ -55,74 +50,12 @@ impl CourseChoice {
     }
 }
 
-/// Guidance of a session.
-#[derive(Debug, Clone, Default, Serialize, Deserialize, JsonSchema)]
-#[serde(deny_unknown_fields)]
-pub struct GuidanceSettings {
-    /// `off`, `fixed` or `fading` (default: `fixed` for trainee and
-    /// autopilot; a demo is always `off`).
-    #[serde(default)]
-    pub mode: Option<GuidanceChoice>,
-    /// Authority of `fixed`, in [0, 1] (default 1).
-    #[serde(default)]
-    pub authority: Option<f64>,
-    /// Parameters of `fading` (default: the documented defaults).
-    #[serde(default)]
-    pub fading: Option<FadingParams>,
-}
-
-/// Speed of a live session.
-#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
-#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
-pub enum SpeedSettings {
-    /// Throttle and brake from the driver.
-    Pedals {
-        /// Speed at the start, m/s (default 0).
-        #[serde(default)]
-        initial_speed_mps: f64,
-    },
-    /// Cruise control at one speed, km/h.
-    Constant {
-        /// km/h.
-        kmh: f64,
-    },
-    /// A smooth random 15–60 km/h profile.
-    Random {
-        /// Seed of the profile (default: the session's seed).
-        #[serde(default)]
-        seed: Option<u64>,
-    },
-}
-
-/// Session mode.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
-#[serde(rename_all = "snake_case")]
-pub enum LiveMode {
-    /// A person drives with guidance.
-    Trainee,
-    /// CNN (or synthetic expert) + PD steer alone.
-    Autopilot,
-    /// A synthetic expert drives, no guidance.
-    Demo,
-}
-
-impl LiveMode {
-    /// Name as stored.
-    pub fn name(self) -> &'static str {
-        match self {
-            LiveMode::Trainee => "trainee",
-            LiveMode::Autopilot => "autopilot",
-            LiveMode::Demo => "demo",
-        }
-    }
-}
-
 /// `POST /api/sessions`.
 #[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct CreateSession {
     /// Who drives.
-    pub mode: LiveMode,
+    pub mode: Mode,
     /// The trainee (default: the caller; trainees may only name themselves).
     #[serde(default)]
     pub trainee: Option<String>,
@@ -131,33 +64,91 @@ pub struct CreateSession {
     pub course: Option<CourseChoice>,
     /// Guidance.
     #[serde(default)]
-    pub guidance: Option<GuidanceSettings>,
+    pub guidance: Option<GuidanceSpec>,
     /// Speed (default: pedals for trainee, a random profile otherwise).
     #[serde(default)]
-    pub speed: Option<SpeedSettings>,
-    /// θd source: `cnn` (default when the server has a model) or `d1`…`d4`.
+    pub speed: Option<SpeedSpec>,
+    /// θd source (default `cnn` when the server has a model, else `d1`).
     #[serde(default)]
-    pub expert: Option<String>,
-    /// Who drives a demo: `d1`…`d4` (default `d1`).
+    pub expert: Option<ExpertChoice>,
+    /// Who drives a demo (default `d1`).
     #[serde(default)]
-    pub driver: Option<String>,
+    pub driver: Option<DriverChoice>,
     /// Seed of the session's randomness (default: random).
     #[serde(default)]
     pub seed: Option<u64>,
 }
 
-/// A resolved session.
-pub struct Resolved {
-    /// The session at the start line.
-    pub session: Session,
+/// The settings in force, as stored with a session and shown by the API.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct SessionSettings {
+    /// Who drives.
+    pub mode: Mode,
+    /// The course's listed name.
+    pub course: String,
+    /// θd source.
+    pub expert: Option<ExpertChoice>,
+    /// The simulated driver (demo, simulated trainee), by name.
+    pub driver: Option<String>,
+    /// The guidance law in force, resolved (authority, gains, envelope).
+    pub guidance: GuidanceConfig,
+    /// Speed.
+    pub speed: SpeedSpec,
+    /// Seed of the session's randomness.
+    pub seed: u64,
+    /// Index of the trial in its automated run.
+    #[serde(default)]
+    pub trial: Option<usize>,
+}
+
+impl SessionSettings {
+    /// The settings of a spec listed under `course`.
+    pub fn of(spec: &SessionSpec, course: String, trial: Option<usize>) -> Self {
+        Self {
+            mode: spec.mode,
+            course,
+            expert: spec.expert,
+            driver: spec.driver.as_ref().map(|d| d.params.name.clone()),
+            guidance: spec.guidance_config(),
+            speed: spec.speed.clone(),
+            seed: spec.seed,
+            trial,
+        }
+    }
+}
+
+impl SessionSettings {
+    /// What a recording's meta record says of its settings (a session the
+    /// index lost, found again at start-up).
+    pub fn recovered(meta: Option<&crate::session::messages::MetaRecord>) -> Self {
+        let param = |k: &str| {
+            meta.and_then(|m| m.parameters.get(k))
+                .cloned()
+                .unwrap_or(serde_json::Value::Null)
+        };
+        Self {
+            mode: meta
+                .and_then(|m| Mode::parse(&m.mode))
+                .unwrap_or(Mode::Trainee),
+            course: meta.map_or_else(|| "unknown".to_owned(), |m| m.course.name.clone()),
+            expert: serde_json::from_value(param("expert")).ok(),
+            driver: None,
+            guidance: serde_json::from_value(param("guidance")).unwrap_or_default(),
+            speed: SpeedSpec::default(),
+            seed: meta.map_or(0, |m| m.seed),
+            trial: None,
+        }
+    }
+}
+
+/// A parsed session request.
+pub struct Parsed {
+    /// The spec to build.
+    pub spec: SessionSpec,
     /// The trainee.
     pub trainee: String,
-    /// Course name.
+    /// Course name as listed.
     pub course: String,
-    /// Whether a person steers.
-    pub expects_input: bool,
-    /// The settings in force, as stored.
-    pub settings: serde_json::Value,
 }
 
 /// Check a person's name: 1–64 characters, no control characters.
@@ -171,85 +162,18 @@ pub fn check_name(what: &str, name: &str) -> Result<(), ApiError> {
     Ok(())
 }
 
-/// The θd source by name (default: the CNN if loaded, else `d1`).
-pub fn expert_choice(
-    name: Option<&str>,
-    model: Option<&Arc<CnnModel>>,
-) -> Result<(ExpertChoice, String), ApiError> {
-    let name = name.unwrap_or(if model.is_some() { "cnn" } else { "d1" });
-    match ExpertChoice::by_name(name, model) {
-        Some(c) => Ok((c, name.to_owned())),
-        None if name == "cnn" => Err(ApiError::BadRequest(
-            "expert `cnn`: this server runs without a model (--model); use d1…d4".into(),
-        )),
-        None => Err(ApiError::BadRequest(format!(
-            "unknown expert `{}`: expected cnn, d1, d2, d3 or d4",
-            name.chars().take(40).collect::<String>()
-        ))),
-    }
-}
-
-fn guidance_config(mode: LiveMode, g: &GuidanceSettings) -> Result<GuidanceConfig, ApiError> {
-    let authority = match (mode, g.mode.unwrap_or_default()) {
-        (LiveMode::Demo, _) | (_, GuidanceChoice::Off) => AuthorityMode::Off,
-        (_, GuidanceChoice::Fixed) => AuthorityMode::Fixed {
-            authority: g.authority.unwrap_or(1.0),
-        },
-        (_, GuidanceChoice::Fading) => AuthorityMode::Fading(g.fading.clone().unwrap_or_default()),
-    };
-    let config = GuidanceConfig {
-        mode: authority,
-        ..GuidanceConfig::default()
-    };
-    config
-        .validate()
-        .map_err(|e| ApiError::BadRequest(format!("guidance: {e}")))?;
-    Ok(config)
-}
-
-fn speed_control(
-    mode: LiveMode,
-    s: Option<&SpeedSettings>,
-    seed: u64,
-) -> Result<SpeedControl, ApiError> {
-    let bad = |e: &dyn std::fmt::Display| ApiError::BadRequest(format!("speed: {e}"));
-    let spec = match (mode, s) {
-        (LiveMode::Trainee, None) => {
-            return Ok(SpeedControl::Pedals {
-                initial_speed_mps: 0.0,
-            });
-        }
-        (_, Some(SpeedSettings::Pedals { initial_speed_mps })) => {
-            if mode != LiveMode::Trainee {
-                return Err(ApiError::BadRequest(
-                    "speed `pedals` needs a driver: only trainee sessions have one".into(),
-                ));
-            }
-            if !(0.0..=60.0 / 3.6).contains(initial_speed_mps) {
-                return Err(bad(&"initial_speed_mps must be in [0, 16.7]"));
-            }
-            return Ok(SpeedControl::Pedals {
-                initial_speed_mps: *initial_speed_mps,
-            });
-        }
-        (_, None) => (SpeedSpec::Random, seed),
-        (_, Some(SpeedSettings::Random { seed: s })) => (SpeedSpec::Random, s.unwrap_or(seed)),
-        (_, Some(SpeedSettings::Constant { kmh })) => (SpeedSpec::Constant { kmh: *kmh }, seed),
-    };
-    let profile = spec
-        .0
-        .profile(&mut ChaCha8Rng::seed_from_u64(spec.1))
-        .map_err(|e| bad(&e))?;
-    Ok(SpeedControl::Profile { profile })
+/// The θd source asked for, or the default: the CNN if loaded, else `d1`.
+pub fn expert_or_default(asked: Option<ExpertChoice>, has_model: bool) -> ExpertChoice {
+    asked.unwrap_or(if has_model {
+        ExpertChoice::Cnn
+    } else {
+        ExpertChoice::D1
+    })
 }
 
 impl CreateSession {
-    /// Resolve for `caller_name`.
-    pub fn resolve(
-        &self,
-        caller_name: &str,
-        model: Option<&Arc<CnnModel>>,
-    ) -> Result<Resolved, ApiError> {
+    /// Parse into a spec for `caller_name`.
+    pub fn parse(&self, caller_name: &str, has_model: bool) -> Result<Parsed, ApiError> {
         let trainee = self
             .trainee
             .clone()
@@ -259,62 +183,34 @@ impl CreateSession {
         let seed = self
             .seed
             .unwrap_or_else(|| uuid::Uuid::new_v4().as_u64_pair().0);
-        let guidance = guidance_config(self.mode, &self.guidance.clone().unwrap_or_default())?;
-        let speed = speed_control(self.mode, self.speed.as_ref(), seed)?;
-        let (expert, expert_name) = expert_choice(self.expert.as_deref(), model)?;
-        let (pilot, driver_name) = match self.mode {
-            LiveMode::Trainee => (Pilot::External, None),
-            LiveMode::Autopilot => (Pilot::HandsOff, None),
-            LiveMode::Demo => {
-                let name = self.driver.as_deref().unwrap_or("d1");
-                let params = styles::by_name(name).ok_or_else(|| {
-                    ApiError::BadRequest(format!(
-                        "unknown driver `{}`: expected d1, d2, d3, d4 or novice",
-                        name.chars().take(40).collect::<String>()
-                    ))
-                })?;
-                (
-                    Pilot::Simulated(Box::new(HumanDriver::new(params, seed ^ 1))),
-                    Some(name.to_owned()),
-                )
-            }
+        let speed = match (&self.speed, self.mode) {
+            (Some(s), _) => s.clone(),
+            (None, Mode::Trainee) => SpeedSpec::Pedals {
+                initial_speed_mps: 0.0,
+            },
+            (None, _) => SpeedSpec::default(),
         };
-        let settings = serde_json::json!({
-            "mode": self.mode,
-            "trainee": trainee,
-            "course": course_name,
-            "guidance": guidance,
-            "speed": speed,
-            "expert": expert_name,
-            "driver": driver_name,
-            "seed": seed,
-        });
-        let setup = SessionSetup {
-            mode: self.mode.name().to_owned(),
+        let driver = match self.mode {
+            Mode::Demo => Some(self.driver.unwrap_or(DriverChoice::D1).into()),
+            Mode::Trainee | Mode::Autopilot => None,
+        };
+        let spec = SessionSpec {
+            mode: self.mode,
             course,
-            plant: PlantParams::default(),
-            guidance,
+            expert: Some(expert_or_default(self.expert, has_model)),
+            driver,
+            guidance: self.guidance.clone().unwrap_or_default(),
             speed,
             seed,
+            plant: PlantParams::default(),
+            label: Default::default(),
         };
-        let expert = expert.expert(seed).map_err(ApiError::internal)?;
-        let session = Session::new(setup, expert, pilot)
-            .map_err(|e| ApiError::BadRequest(format!("guidance: {e}")))?;
-        Ok(Resolved {
-            session,
+        spec.validate()
+            .map_err(|e| ApiError::BadRequest(e.to_string()))?;
+        Ok(Parsed {
+            spec,
             trainee,
             course: course_name,
-            expects_input: self.mode == LiveMode::Trainee,
-            settings,
         })
-    }
-}
-
-/// The mode of automated trials, from a live mode.
-pub fn trial_mode(mode: LiveMode) -> TrialMode {
-    match mode {
-        LiveMode::Trainee => TrialMode::Trainee,
-        LiveMode::Autopilot => TrialMode::Autopilot,
-        LiveMode::Demo => TrialMode::Demo,
     }
 }

@@ -21,15 +21,15 @@ use tokio::sync::broadcast::error::RecvError;
 
 use super::AppState;
 use super::auth::Caller;
-use super::driving::LoopCmd;
 use super::error::{ApiError, ApiResult};
-use super::live::LiveSession;
+use super::live::{LiveSession, encode};
 use super::metrics::Metrics;
 use super::protocol::{
     Incoming, MAX_WS_MESSAGE_BYTES, ServerMsg, WS_HARD_LIMIT_BYTES, WS_READ_BUFFER_BYTES,
     parse_client,
 };
 use super::sessions::{IdPath, visible};
+use crate::session::machine::Command;
 
 /// Close code: normal.
 pub const CLOSE_NORMAL: u16 = 1000;
@@ -78,10 +78,6 @@ pub struct WsQuery {
     pub token: Option<String>,
 }
 
-fn encode(msg: &ServerMsg) -> Utf8Bytes {
-    serde_json::to_string(msg).unwrap_or_default().into()
-}
-
 /// Whether a browser Origin may open a WebSocket: no Origin (not a
 /// browser), the server's own host, or one of the configured origins.
 pub fn origin_allowed(headers: &HeaderMap, allowed: &[String]) -> Result<(), ApiError> {
@@ -118,7 +114,10 @@ pub async fn upgrade(
     origin_allowed(&headers, &state.config.limits.allowed_origins)?;
     let row = visible(&state, &caller, id).await?;
     let live = state.hub.get(id).ok_or_else(|| {
-        ApiError::Conflict(format!("session {id} is not live (state {})", row.state))
+        ApiError::Conflict(format!(
+            "session {id} is not live (state {})",
+            row.state.name()
+        ))
     })?;
     // Access is decided before the upgrade is looked at.
     let ws = match ws {
@@ -141,14 +140,13 @@ pub async fn upgrade(
         ));
     };
     let metrics = Arc::clone(&state.metrics);
-    let tasks = Arc::clone(&state.ws_tasks);
+    let tasks = state.ws_tasks.clone();
     let ws = ws
         .max_message_size(WS_HARD_LIMIT_BYTES)
         .max_frame_size(WS_HARD_LIMIT_BYTES)
         .read_buffer_size(WS_READ_BUFFER_BYTES);
-    Ok(ws.on_upgrade(move |socket| async move {
-        let _guard = tasks.enter();
-        adapt(socket, live, role, metrics).await;
+    Ok(ws.on_upgrade(move |socket| {
+        tasks.track_future(async move { adapt(socket, live, role, metrics).await })
     }))
 }
 
@@ -199,11 +197,16 @@ pub async fn serve_connection<Tx, Rx, E>(
         role: Some(role_name.into()),
     };
     let mut closing: Option<(u16, String)> = None;
-    if tx.send(WsOut::Text(encode(&hello))).await.is_err() {
+    let meta = ServerMsg::Meta {
+        geometry: (*live.geometry).clone(),
+    };
+    if tx.send(WsOut::Text(encode(&hello))).await.is_err()
+        || tx.send(WsOut::Text(encode(&meta))).await.is_err()
+    {
         closing = Some((CLOSE_NORMAL, String::new()));
     }
     if role == ConnRole::Driver {
-        live.send(LoopCmd::DriverJoined).await;
+        live.send(Command::DriverJoined).await;
     }
     while closing.is_none() {
         let out: Option<Utf8Bytes> = tokio::select! {
@@ -273,7 +276,7 @@ pub async fn serve_connection<Tx, Rx, E>(
     }
     if role == ConnRole::Driver {
         live.release_driver();
-        live.send(LoopCmd::DriverLeft).await;
+        live.send(Command::DriverLeft).await;
     }
     metrics.ws_connections.dec();
 }
@@ -303,11 +306,11 @@ async fn handle_text(live: &LiveSession, role: ConnRole, text: &str) -> Option<U
     match parsed {
         // Latest input wins: a full queue drops this one (the next follows within a tick).
         Incoming::Input(i) => {
-            live.try_send(LoopCmd::Input(i));
+            live.try_send(Command::Input(i));
             None
         }
         Incoming::Control(c) => {
-            live.send(LoopCmd::Control(c)).await;
+            live.send(Command::Control(c)).await;
             None
         }
     }

@@ -7,7 +7,7 @@ use std::time::Instant;
 use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
 
-use crate::dataset::{DatasetConfig, LabelKind, PAPER_MANEUVERS, Perturbation, Split, generate};
+use crate::dataset::{DatasetConfig, Disturbance, LabelKind, PAPER_MANEUVERS, Split, generate};
 use crate::sim::course::Course;
 use crate::sim::plant::PlantParams;
 
@@ -42,26 +42,8 @@ pub struct DatasetArgs {
     /// The label: `intended` (where the expert's hand aims, after its delay,
     /// hold, lag and motor noise) or `wanted` (what the expert judges right
     /// for the state it sees, before them).
-    #[arg(long, value_enum, default_value_t = LabelArg::Wanted)]
-    pub label: LabelArg,
-}
-
-/// `--label` values.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum LabelArg {
-    /// The angle the expert's hand aims at.
-    Intended,
-    /// The angle the expert judges right before its human limitations.
-    Wanted,
-}
-
-impl From<LabelArg> for LabelKind {
-    fn from(a: LabelArg) -> Self {
-        match a {
-            LabelArg::Intended => Self::Intended,
-            LabelArg::Wanted => Self::Wanted,
-        }
-    }
+    #[arg(long, value_enum, default_value_t = LabelKind::Wanted)]
+    pub label: LabelKind,
 }
 
 /// Default disturbance, deg: about a third of the experts' RMS wheel angle.
@@ -88,11 +70,11 @@ pub fn run(args: DatasetArgs) -> anyhow::Result<()> {
         course,
         plant: PlantParams::default(),
         threads,
-        perturbation: Perturbation {
+        perturbation: Disturbance {
             sigma_rad: args.perturb_deg.to_radians(),
             time_s: args.perturb_time_s,
         },
-        label_kind: args.label.into(),
+        label_kind: args.label,
     };
     let bar = ProgressBar::new(args.maneuvers as u64);
     bar.set_style(

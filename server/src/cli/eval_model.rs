@@ -10,7 +10,7 @@ use serde::{Deserialize, Serialize};
 use crate::dataset::{Manifest, Split};
 use crate::expert::cnn::CnnModel;
 use crate::expert::features::{FEATURE_COUNT, feature_matrix};
-use crate::session::reader::read_ticks;
+use crate::recording::reader::read_ticks;
 
 /// Batch size for evaluation (padding fills the last batch).
 const EVAL_BATCH: usize = 256;

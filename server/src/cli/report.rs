@@ -11,7 +11,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use super::run::{load_course, load_model};
 use crate::expert::styles::EXPERT_COUNT;
 use crate::report::{self, ReportConfig};
-use crate::session::plan::{ExpertSource, default_threads};
+use crate::session::batch::default_threads;
 
 /// Arguments of `drivecoach report`.
 #[derive(Debug, clap::Args)]
@@ -50,7 +50,8 @@ pub fn run(args: ReportArgs) -> anyhow::Result<()> {
     let course = load_course(args.course.as_ref())?;
     let model = load_model(&args.model)?;
     let cfg = ReportConfig {
-        expert: ExpertSource::Cnn(model),
+        model: Some(model),
+        expert: crate::session::spec::ExpertChoice::Cnn,
         expert_label: args.model.display().to_string(),
         course,
         course_source: args

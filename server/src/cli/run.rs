@@ -4,72 +4,33 @@
 
 use std::fs::File;
 use std::io::BufWriter;
+use std::num::NonZeroUsize;
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::Instant;
 
-use anyhow::{Context, bail};
+use anyhow::Context;
 use serde::Serialize;
 
 use crate::expert::cnn::CnnModel;
-use crate::expert::styles;
-use crate::session::batch::{self, BatchSummary, ExpertChoice, SpeedSpec, TrialMode, TrialPlan};
+use crate::recording::recorder::{RecordError, Recorder};
+use crate::session::batch::{BatchSummary, Executor, Job, Next, Ran, StopRule, TickSink};
+use crate::session::messages::TickRecord;
 use crate::session::metrics::TrialMetrics;
-use crate::session::recorder::Recorder;
-use crate::session::trial::run_trial;
+use crate::session::spec::{
+    DriverChoice, ExpertChoice, GuidanceChoice, Mode, SessionSpec, SpeedSpec, TrialPlan,
+};
 use crate::sim::course::Course;
+use crate::sim::plant::PlantParams;
 use crate::sim::speed_profile::SpeedProfile;
-
-/// Who drives.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum RunMode {
-    /// Hands off: the expert + PD guidance steer alone.
-    Autopilot,
-    /// A simulated trainee (`--driver`) drives with guidance (`--guidance`).
-    Trainee,
-    /// A synthetic expert (`--driver`) drives without guidance.
-    Demo,
-}
-
-impl From<RunMode> for TrialMode {
-    fn from(m: RunMode) -> Self {
-        match m {
-            RunMode::Autopilot => TrialMode::Autopilot,
-            RunMode::Trainee => TrialMode::Trainee,
-            RunMode::Demo => TrialMode::Demo,
-        }
-    }
-}
-
-/// Guidance authority for trainee runs.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum GuidanceChoice {
-    /// No guidance torque.
-    Off,
-    /// Full, constant authority.
-    Fixed,
-    /// Performance-based fading.
-    Fading,
-}
-
-impl From<GuidanceChoice> for batch::GuidanceChoice {
-    fn from(g: GuidanceChoice) -> Self {
-        match g {
-            GuidanceChoice::Off => Self::Off,
-            GuidanceChoice::Fixed => Self::Fixed,
-            GuidanceChoice::Fading => Self::Fading,
-        }
-    }
-}
+use crate::sim::time::SimTime;
 
 /// Arguments of `drivecoach run`.
 #[derive(Debug, clap::Args)]
 pub struct RunArgs {
     /// Who drives.
-    #[arg(long, value_enum, default_value_t = RunMode::Autopilot)]
-    pub mode: RunMode,
+    #[arg(long, value_enum, default_value_t = Mode::Autopilot)]
+    pub mode: Mode,
     /// Number of trials.
     #[arg(long, default_value_t = 17)]
     pub trials: usize,
@@ -89,18 +50,21 @@ pub struct RunArgs {
     /// Print JSON instead of a table.
     #[arg(long)]
     pub json: bool,
-    /// The expert giving θd: `cnn` (the ONNX model) or a synthetic driver `d1`…`d4`.
-    #[arg(long, default_value = "cnn")]
-    pub expert: String,
+    /// The expert giving θd: the CNN (the ONNX model) or a synthetic expert.
+    #[arg(long, value_enum, default_value_t = ExpertChoice::Cnn)]
+    pub expert: ExpertChoice,
     /// ONNX model for `--expert cnn`.
     #[arg(long, default_value = "models/expert.onnx")]
     pub model: PathBuf,
-    /// Driver for `trainee` and `demo` runs (`novice`, `d1`…`d4`).
-    #[arg(long, default_value = "novice")]
-    pub driver: String,
-    /// Guidance for trainee runs.
+    /// Driver of `trainee` and `demo` runs.
+    #[arg(long, value_enum, default_value_t = DriverChoice::Novice)]
+    pub driver: DriverChoice,
+    /// Guidance of trainee runs.
     #[arg(long, value_enum, default_value_t = GuidanceChoice::Fixed)]
     pub guidance: GuidanceChoice,
+    /// Worker threads (default: every core). Results do not depend on it.
+    #[arg(long)]
+    pub threads: Option<NonZeroUsize>,
 }
 
 #[derive(Debug, Serialize)]
@@ -113,7 +77,7 @@ struct TrialLine {
 
 #[derive(Debug, Serialize)]
 struct Report {
-    mode: RunMode,
+    mode: Mode,
     trials: Vec<TrialLine>,
     #[serde(flatten)]
     summary: BatchSummary,
@@ -122,25 +86,19 @@ struct Report {
 
 fn speed_for(spec: &str) -> anyhow::Result<SpeedSpec> {
     if spec == "random" {
-        return Ok(SpeedSpec::Random);
+        return Ok(SpeedSpec::Random { seed: None });
     }
-    let speed = if let Some(kmh) = spec.strip_prefix("constant:") {
+    if let Some(kmh) = spec.strip_prefix("constant:") {
         let kmh: f64 = kmh
             .parse()
             .with_context(|| format!("--speed {spec}: not a number of km/h"))?;
-        SpeedSpec::Constant { kmh }
-    } else {
-        let text = std::fs::read_to_string(spec)
-            .with_context(|| format!("--speed {spec}: reading the profile file"))?;
-        let profile: SpeedProfile = serde_json::from_str(&text)
-            .with_context(|| format!("--speed {spec}: not a speed profile"))?;
-        SpeedSpec::Profile { profile }
-    };
-    // Validate once up front (the profile does not depend on the trial).
-    speed
-        .profile(&mut rand::SeedableRng::seed_from_u64(0))
-        .with_context(|| format!("--speed {spec}"))?;
-    Ok(speed)
+        return Ok(SpeedSpec::Constant { kmh });
+    }
+    let text = std::fs::read_to_string(spec)
+        .with_context(|| format!("--speed {spec}: reading the profile file"))?;
+    let profile: SpeedProfile = serde_json::from_str(&text)
+        .with_context(|| format!("--speed {spec}: not a speed profile"))?;
+    Ok(SpeedSpec::Profile { profile })
 }
 
 /// The course file given, or the built-in slalom.
@@ -158,54 +116,103 @@ pub(crate) fn load_model(path: &std::path::Path) -> anyhow::Result<Arc<CnnModel>
     CnnModel::load(path).with_context(|| format!("loading model {}", path.display()))
 }
 
+/// The batch the arguments describe.
+pub fn plan_of(args: &RunArgs, course: Course) -> anyhow::Result<TrialPlan> {
+    let driver = match args.mode {
+        Mode::Autopilot => None,
+        Mode::Trainee | Mode::Demo => Some(args.driver.into()),
+    };
+    let spec = SessionSpec {
+        mode: args.mode,
+        course,
+        expert: Some(args.expert),
+        driver,
+        guidance: args.guidance.into(),
+        speed: speed_for(&args.speed)?,
+        seed: 0,
+        plant: PlantParams::default(),
+        label: Default::default(),
+    };
+    spec.validate()
+        .with_context(|| format!("--mode {}", args.mode.name()))?;
+    Ok(TrialPlan {
+        spec,
+        seed: args.seed,
+    })
+}
+
+/// A trial's recording file, or none.
+enum TrialFile {
+    None,
+    File(PathBuf, Box<Recorder<BufWriter<File>>>),
+}
+
+impl TickSink for TrialFile {
+    type Error = RecordError;
+    fn tick(&mut self, tick: &TickRecord) -> Result<(), RecordError> {
+        match self {
+            TrialFile::None => Ok(()),
+            TrialFile::File(_, r) => r.tick(SimTime::from_ticks(tick.tick), tick),
+        }
+    }
+}
+
 /// Run it.
 pub fn run(args: RunArgs) -> anyhow::Result<()> {
     let course = load_course(args.course.as_ref())?;
-    let model: Option<Arc<CnnModel>> = if args.expert == "cnn" {
+    let model: Option<Arc<CnnModel>> = if args.expert == ExpertChoice::Cnn {
         Some(load_model(&args.model)?)
     } else {
         None
     };
-    let Some(expert) = ExpertChoice::by_name(&args.expert, model.as_ref()) else {
-        bail!(
-            "--expert {}: expected `cnn` or one of d1, d2, d3, d4",
-            args.expert
-        );
-    };
-    let driver = styles::by_name(&args.driver).with_context(|| {
-        format!(
-            "--driver {}: expected novice, d1, d2, d3 or d4",
-            args.driver
-        )
-    })?;
-    let plan = TrialPlan {
-        mode: args.mode.into(),
-        course,
-        speed: speed_for(&args.speed)?,
-        expert,
-        driver,
-        guidance: args.guidance.into(),
-        seed: args.seed,
-    };
+    let plan = plan_of(&args, course)?;
     if let Some(out) = &args.out {
         std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     }
+    let exec = Executor {
+        threads: args
+            .threads
+            .unwrap_or_else(crate::session::batch::default_threads),
+        ..Executor::default()
+    };
     let started = Instant::now();
-    let mut lines = Vec::with_capacity(args.trials);
-    for trial in 0..args.trials {
-        let seed = plan.trial_seed(trial);
-        let session = plan.session(trial)?;
-        let outcome = match &args.out {
+    let open = |trial: usize| -> anyhow::Result<Job<TrialFile>> {
+        let session = plan.trial(trial).build(model.as_ref())?;
+        let sink = match &args.out {
             Some(dir) => {
                 let path = dir.join(format!("trial{trial:04}.mcap"));
                 let file =
                     File::create(&path).with_context(|| format!("creating {}", path.display()))?;
-                run_trial(session, Some(Recorder::new(BufWriter::new(file))?))?
+                let mut rec = Recorder::new(BufWriter::new(file))?;
+                rec.meta(SimTime::default(), &session.meta())?;
+                TrialFile::File(path, Box::new(rec))
             }
-            None => run_trial::<std::io::Cursor<Vec<u8>>>(session, None)?,
+            None => TrialFile::None,
         };
-        if !args.json {
-            let m = &outcome.metrics;
+        Ok(Job {
+            session,
+            stop: StopRule::TRIAL,
+            sink,
+        })
+    };
+    let close = |trial: usize, ran: Ran<TrialFile>| -> anyhow::Result<Next<TrialLine, TrialFile>> {
+        if let TrialFile::File(path, rec) = ran.sink {
+            let mut w = (*rec).finish(ran.session.run().state().time, &ran.summary)?;
+            std::io::Write::flush(&mut w).with_context(|| format!("writing {}", path.display()))?;
+        }
+        Ok(Next::Done(TrialLine {
+            trial,
+            seed: plan.trial_seed(trial),
+            metrics: ran.metrics,
+        }))
+    };
+    let lines = exec.run(args.trials, &open, &close)?;
+    let wall_time_s = started.elapsed().as_secs_f64();
+    if !args.json {
+        for TrialLine {
+            trial, metrics: m, ..
+        } in &lines
+        {
             println!(
                 "trial {trial:3}  completed {:5}  cones {:2}  speed {:4.1}–{:4.1} km/h  peak θ {:5.1}°  rms θ̇ {:5.1}°/s  reversals {:5.1}/min  peak a_y {:4.2} m/s²  peak jerk {:5.1} m/s³",
                 m.completed,
@@ -219,17 +226,12 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
                 m.peak_lateral_jerk_mps3
             );
         }
-        lines.push(TrialLine {
-            trial,
-            seed,
-            metrics: outcome.metrics,
-        });
     }
     let metrics: Vec<TrialMetrics> = lines.iter().map(|l| l.metrics.clone()).collect();
     let report = Report {
         mode: args.mode,
         summary: BatchSummary::of(&metrics),
-        wall_time_s: started.elapsed().as_secs_f64(),
+        wall_time_s,
         trials: lines,
     };
     if args.json {

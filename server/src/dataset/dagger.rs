@@ -15,69 +15,92 @@
 //! Each maneuver is a pure function of (model, course, dataset seed, index).
 
 use std::sync::Arc;
-use std::sync::atomic::{AtomicU64, Ordering};
-
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
 
 use super::maneuver::{MAX_MANEUVER_S, Maneuver};
-use super::{ManeuverEntry, Split, mix_seed};
-use crate::expert::cnn::{CnnExpert, CnnModel};
-use crate::expert::driver::{DriverParams, HumanDriver, LabelKind};
-use crate::expert::{Expert, ExpertError, Observation, styles};
-use crate::guidance::{AuthorityMode, GuidanceConfig, GuidanceConfigError};
-use crate::session::live::{Pilot, Session, SessionSetup, SpeedControl};
-use crate::session::messages::TickRecord;
+use super::{ManeuverEntry, Split};
+use crate::expert::cnn::CnnModel;
+use crate::expert::driver::{DriverParams, LabelKind};
+use crate::session::batch::{Executor, Job, Next, Ran, StopRule};
+use crate::session::spec::{
+    DriverSpec, ExpertChoice, Label, Mode, SessionSpec, SpecError, SpeedSpec,
+};
 use crate::sim::course::Course;
 use crate::sim::plant::PlantParams;
-use crate::sim::speed_profile::{RandomProfileSpec, SpeedProfile};
+use crate::sim::seed::mix_seed;
 use crate::sim::time::TICK_HZ;
 
 /// A rollout is cut after the car has been off the road this long, s: far
 /// off the course the expert's plan no longer describes a useful recovery.
 pub const MAX_OFF_ROAD_S: f64 = 1.0;
 
-/// The CNN steering, a synthetic expert watching: the session sees the
-/// CNN's angle, the expert's angle of the dataset's label kind is kept for
-/// the label.
-struct Passenger {
-    cnn: CnnExpert,
-    expert: HumanDriver,
+/// When a rollout stops: the finish, the time limit, or [`MAX_OFF_ROAD_S`]
+/// off the road.
+pub const ROLLOUT: StopRule = StopRule {
+    max_ticks: (MAX_MANEUVER_S as u64) * TICK_HZ as u64,
+    max_off_road_ticks: Some((MAX_OFF_ROAD_S as u64) * TICK_HZ as u64),
+    stop_unclean: false,
+};
+
+/// The spec of one autopilot rollout of the CNN with `driver` (varied by
+/// the seed's draw) as the labelling passenger; and the varied driver.
+pub fn rollout_spec(
+    course: &Course,
+    plant: &PlantParams,
+    driver: &DriverParams,
     label: LabelKind,
-    label_bits: Arc<AtomicU64>,
+    seed: u64,
+) -> (SessionSpec, DriverParams) {
+    let (varied, profile, driver_seed, _) = super::maneuver::draw(driver, seed);
+    let spec = SessionSpec {
+        speed: SpeedSpec::Profile { profile },
+        plant: plant.clone(),
+        label: Label::Passenger {
+            driver: DriverSpec {
+                params: varied.clone(),
+                seed: Some(driver_seed),
+                disturbance: None,
+            },
+            label,
+        },
+        ..SessionSpec::new(Mode::Autopilot, course.clone(), ExpertChoice::Cnn, seed)
+    };
+    (spec, varied)
 }
 
-impl Expert for Passenger {
-    fn name(&self) -> String {
-        format!("cnn, labelled by {}", self.expert.name())
+/// A finished rollout as a maneuver: its meta names the model, the
+/// passenger and the label.
+pub fn maneuver(ran: Ran<impl Sized>, driver: &DriverParams, model: &Arc<CnnModel>) -> Maneuver {
+    let mut meta = ran.session.meta();
+    meta.mode = "dagger".to_owned();
+    if let (
+        serde_json::Value::Object(p),
+        Label::Passenger {
+            driver: passenger,
+            label,
+        },
+    ) = (&mut meta.parameters, &ran.session.spec().label)
+    {
+        p.insert(
+            "driver".into(),
+            serde_json::to_value(&passenger.params).unwrap_or_default(),
+        );
+        p.insert("base_driver".into(), driver.name.clone().into());
+        p.insert("model".into(), model.path().display().to_string().into());
+        p.insert(
+            "label".into(),
+            serde_json::to_value(label).unwrap_or_default(),
+        );
     }
-
-    fn reset(&mut self) {
-        self.cnn.reset();
-        Expert::reset(&mut self.expert);
-    }
-
-    fn desired_wheel_angle_rad(&mut self, obs: &Observation<'_>) -> Result<f64, ExpertError> {
-        self.expert.act(obs);
-        self.label_bits
-            .store(self.label.of(&self.expert).to_bits(), Ordering::Relaxed);
-        self.cnn.desired_wheel_angle_rad(obs)
+    Maneuver {
+        meta,
+        summary: ran.summary,
+        driver: driver.name.clone(),
+        seed: ran.session.spec().seed,
+        ticks: ran.ticks,
     }
 }
 
-/// Why a rollout could not be made.
-#[derive(Debug, thiserror::Error)]
-pub enum RolloutError {
-    /// The CNN could not be run.
-    #[error("CNN: {0}")]
-    Expert(#[from] ExpertError),
-    /// The autopilot's guidance was misconfigured.
-    #[error("guidance: {0}")]
-    Guidance(#[from] GuidanceConfigError),
-}
-
-/// One autopilot rollout of `model` with `driver` (varied by the seed's
-/// draw) as the labelling passenger.
+/// One rollout, on this thread.
 pub fn rollout(
     course: &Course,
     plant: &PlantParams,
@@ -85,68 +108,26 @@ pub fn rollout(
     driver: &DriverParams,
     label: LabelKind,
     seed: u64,
-) -> Result<Maneuver, RolloutError> {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let varied = styles::vary(driver, &mut rng);
-    let profile = SpeedProfile::random(&RandomProfileSpec::default(), MAX_MANEUVER_S, &mut rng);
-    let driver_seed = rand::Rng::random::<u64>(&mut rng);
-    let label_bits = Arc::new(AtomicU64::new(f64::NAN.to_bits()));
-    let passenger = Passenger {
-        cnn: CnnExpert::new(model)?,
-        expert: HumanDriver::new(varied.clone(), driver_seed),
-        label,
-        label_bits: Arc::clone(&label_bits),
+) -> Result<Maneuver, SpecError> {
+    let (spec, _) = rollout_spec(course, plant, driver, label, seed);
+    let open = |_: usize| -> Result<Job<()>, SpecError> {
+        Ok(Job {
+            session: spec.build(Some(model))?,
+            stop: ROLLOUT,
+            sink: (),
+        })
     };
-    let setup = SessionSetup {
-        mode: "dagger".to_owned(),
-        course: course.clone(),
-        plant: plant.clone(),
-        guidance: GuidanceConfig {
-            mode: AuthorityMode::Fixed { authority: 1.0 },
-            ..GuidanceConfig::default()
-        },
-        speed: SpeedControl::Profile {
-            profile: profile.clone(),
-        },
-        seed,
+    let close = |_: usize, ran: Ran<()>| -> Result<Next<Maneuver, ()>, SpecError> {
+        Ok(Next::Done(maneuver(ran, driver, model)))
     };
-    let mut session = Session::new(setup, Box::new(passenger), Pilot::HandsOff)?;
-    let mut meta = session.meta();
-    if let serde_json::Value::Object(p) = &mut meta.parameters {
-        p.insert(
-            "driver".into(),
-            serde_json::to_value(&varied).unwrap_or_default(),
-        );
-        p.insert("base_driver".into(), driver.name.clone().into());
-        p.insert(
-            "speed_profile".into(),
-            serde_json::to_value(&profile).unwrap_or_default(),
-        );
-        p.insert("model".into(), model.path().display().to_string().into());
-        p.insert(
-            "label".into(),
-            serde_json::to_value(label).unwrap_or_default(),
-        );
+    let mut done = Executor::sequential().run(1, &open, &close)?;
+    done.pop().ok_or(SpecError::NoModel)
+}
+
+impl From<std::convert::Infallible> for SpecError {
+    fn from(never: std::convert::Infallible) -> Self {
+        match never {}
     }
-    let max_ticks = (MAX_MANEUVER_S * f64::from(TICK_HZ)) as u64;
-    let max_off_road = (MAX_OFF_ROAD_S * f64::from(TICK_HZ)) as u64;
-    let mut ticks: Vec<TickRecord> = Vec::with_capacity(2048);
-    while !session.finished()
-        && session.run().state().time.tick() < max_ticks
-        && session.run().stats().off_road_ticks < max_off_road
-    {
-        let mut tick = session.step();
-        tick.expert_angle_rad =
-            Some(f64::from_bits(label_bits.load(Ordering::Relaxed))).filter(|v| v.is_finite());
-        ticks.push(tick);
-    }
-    Ok(Maneuver {
-        meta,
-        ticks,
-        summary: session.summary(),
-        driver: driver.name.clone(),
-        seed,
-    })
 }
 
 /// The manifest entry of a rollout; rollouts only ever train.
@@ -166,6 +147,10 @@ pub fn rollout_seed(seed: u64, index: usize) -> u64 {
 #[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
+    use crate::expert::styles;
+    use crate::sim::speed_profile::{RandomProfileSpec, SpeedProfile};
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
 
     /// The labels are the passenger's, not the CNN's: they differ from the
     /// angle the autopilot tracked, and a second rollout of the same seed
@@ -188,7 +173,8 @@ mod tests {
             let mut rng = ChaCha8Rng::seed_from_u64(5);
             let varied = styles::vary(&driver, &mut rng);
             let _ = SpeedProfile::random(&RandomProfileSpec::default(), MAX_MANEUVER_S, &mut rng);
-            let mut expert = HumanDriver::new(varied, rand::Rng::random::<u64>(&mut rng));
+            let mut expert =
+                crate::expert::driver::HumanDriver::new(varied, rand::Rng::random::<u64>(&mut rng));
             let mut run = crate::session::run::Run::new(
                 course.clone(),
                 plant.clone(),
@@ -196,7 +182,7 @@ mod tests {
             );
             let features = run.observe();
             let state = *run.state();
-            let obs = Observation {
+            let obs = crate::expert::Observation {
                 course: &course,
                 params: &plant,
                 state: &state,

@@ -1,68 +1,38 @@
 //! One synthetic expert maneuver: a varied driver, a random speed profile,
-//! the run, and the accept/reject decision.
+//! the disturbance of its hands, as a [`SessionSpec`] run by the batch
+//! executor (a demo whose label is the driver's own angle); a draw that is
+//! not clean is rejected and redrawn by the caller.
 
 use std::io::{Seek, Write};
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use serde::Serialize;
 
 use super::{ManeuverEntry, Split};
-use crate::expert::Observation;
-use crate::expert::driver::{DriverParams, HumanDriver, LabelKind};
-use crate::expert::noise::OuNoise;
+use crate::expert::driver::{DriverParams, LabelKind};
 use crate::expert::styles;
-use crate::session::messages::{InputMsg, MetaRecord, RECORDING_FORMAT, SummaryRecord, TickRecord};
-use crate::session::recorder::{RecordError, Recorder};
-use crate::session::run::Run;
+use crate::recording::recorder::{RecordError, Recorder};
+use crate::session::batch::{Executor, Job, Next, Ran, StopReason, StopRule};
+use crate::session::messages::{MetaRecord, SummaryRecord, TickRecord};
+use crate::session::spec::{
+    Disturbance, DriverSpec, GuidanceChoice, Label, Mode, SessionSpec, SpeedSpec,
+};
 use crate::sim::course::Course;
-use crate::sim::plant::{Controls, PlantParams};
+use crate::sim::plant::PlantParams;
 use crate::sim::speed_profile::{RandomProfileSpec, SpeedProfile};
-use crate::sim::time::{SimTime, TICK_DT_S, TICK_HZ};
-use crate::sim::vehicle::Longitudinal;
+use crate::sim::time::{SimTime, TICK_HZ};
 
 /// A run longer than this is abandoned (the slowest legal run of the
 /// default course takes about 70 s).
 pub const MAX_MANEUVER_S: f64 = 150.0;
 
-/// A disturbance added to the expert's hand during a demonstration: the
-/// expert does not intend it and corrects what it does to the car. Recording
-/// an angle of the expert's own as the label (wanted or intended, never the
-/// disturbed wheel) shows the learner how the expert recovers, and breaks
-/// the copy-the-wheel shortcut: without it the heading rate gives the current wheel angle away
-/// (yaw rate ≈ v·θ / (N·(L + K·v²))) and a network fitted to the wheel angle
-/// just holds whatever angle the wheel has, which in closed loop drifts to
-/// the lock. This is noise injection into the supervisor (DART, Laskey et
-/// al. 2017) for the causal confusion of imitation learning.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize)]
-pub struct Perturbation {
-    /// Stationary standard deviation of the disturbance, rad of wheel angle (0 = none).
-    pub sigma_rad: f64,
-    /// Its correlation time, s.
-    pub time_s: f64,
-}
-
-impl Perturbation {
-    /// No disturbance: plain demonstrations.
-    pub const NONE: Self = Self {
-        sigma_rad: 0.0,
-        time_s: 0.5,
-    };
-}
-
-/// Why a draw was rejected.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, thiserror::Error)]
-pub enum Rejection {
-    /// The car touched a cone or entered a set.
-    #[error("hit a cone or entered a cone set")]
-    ConeHit,
-    /// The car left the road.
-    #[error("left the road")]
-    OffRoad,
-    /// The car did not reach the finish in time.
-    #[error("did not finish within the time limit")]
-    Timeout,
-}
+/// When a demonstration stops: at the finish, at the time limit, or at its
+/// first cone, set or road edge (the draw is then rejected).
+pub const DEMONSTRATION: StopRule = StopRule {
+    max_ticks: (MAX_MANEUVER_S as u64) * TICK_HZ as u64,
+    max_off_road_ticks: None,
+    stop_unclean: true,
+};
 
 /// An accepted maneuver, ready to record.
 #[derive(Debug, Clone)]
@@ -79,118 +49,121 @@ pub struct Maneuver {
     pub seed: u64,
 }
 
-/// Drive `human` over `course` on `profile` until the finish, its hand
-/// disturbed by `perturbation` (seeded by `perturbation_seed`); any cone
-/// touched, set entered or road edge crossed rejects the draw.
-pub fn drive(
-    course: &Course,
-    plant: &PlantParams,
-    human: &mut HumanDriver,
-    profile: &SpeedProfile,
-    perturbation: Perturbation,
-    perturbation_seed: u64,
-    label: LabelKind,
-) -> Result<(Vec<TickRecord>, Run), Rejection> {
-    let mut disturbance = OuNoise::new(perturbation.sigma_rad, perturbation.time_s);
-    let mut rng = ChaCha8Rng::seed_from_u64(perturbation_seed);
-    let mut run = Run::new(course.clone(), plant.clone(), profile.initial_speed_mps());
-    let max_ticks = (MAX_MANEUVER_S * f64::from(TICK_HZ)) as u64;
-    let mut ticks = Vec::with_capacity(2048);
-    while !run.finished() {
-        let state = *run.state();
-        if state.time.tick() >= max_ticks {
-            return Err(Rejection::Timeout);
-        }
-        let features = run.observe();
-        let obs = Observation {
-            course: run.course(),
-            params: run.params(),
-            state: &state,
-            features: &features,
-        };
-        let mut hand = human.act(&obs);
-        if perturbation.sigma_rad > 0.0 {
-            hand.target_angle_rad += disturbance.step(TICK_DT_S, &mut rng);
-        }
-        let target = profile.speed_at(state.time.seconds());
-        let controls = Controls {
-            hand: Some(hand),
-            longitudinal: Longitudinal::Speed { target_mps: target },
-        };
-        let events = run.advance(&controls, |_, _| 0.0);
-        let stats = run.stats();
-        if stats.cones_hit > 0 || stats.sets_entered > 0 {
-            return Err(Rejection::ConeHit);
-        }
-        if stats.off_road_ticks > 0 {
-            return Err(Rejection::OffRoad);
-        }
-        let (car, wheel) = TickRecord::state_parts(run.params(), &state);
-        ticks.push(TickRecord {
-            tick: state.time.tick(),
-            time_s: state.time.seconds(),
-            car,
-            wheel,
-            input: InputMsg {
-                hand_angle_rad: Some(hand.target_angle_rad),
-                throttle: 0.0,
-                brake: 0.0,
-                speed_command_mps: Some(target),
-            },
-            features,
-            expert_angle_rad: Some(label.of(human)),
-            authority: 0.0,
-            events,
-        });
-    }
-    Ok((ticks, run))
-}
-
-/// Simulate one draw of `driver` on `course` with the randomness of `seed`.
-pub fn simulate_maneuver(
-    course: &Course,
-    plant: &PlantParams,
-    driver: &DriverParams,
-    perturbation: Perturbation,
-    label: LabelKind,
-    seed: u64,
-) -> Result<Maneuver, Rejection> {
+/// What one seed draws for a maneuver, from one RNG in this order: the
+/// driver varied, a random speed profile, the seed of the driver's noise;
+/// the RNG is returned for further draws.
+pub fn draw(driver: &DriverParams, seed: u64) -> (DriverParams, SpeedProfile, u64, ChaCha8Rng) {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let varied = styles::vary(driver, &mut rng);
     let profile = SpeedProfile::random(&RandomProfileSpec::default(), MAX_MANEUVER_S, &mut rng);
     let driver_seed = rand::Rng::random::<u64>(&mut rng);
+    (varied, profile, driver_seed, rng)
+}
+
+/// The spec of one draw of `driver` on `course` with the randomness of
+/// `seed` ([`draw`], then the seed of the disturbance); and the varied
+/// driver.
+pub fn maneuver_spec(
+    course: &Course,
+    plant: &PlantParams,
+    driver: &DriverParams,
+    perturbation: Disturbance,
+    label: LabelKind,
+    seed: u64,
+) -> (SessionSpec, DriverParams) {
+    let (varied, profile, driver_seed, mut rng) = draw(driver, seed);
     let perturbation_seed = rand::Rng::random::<u64>(&mut rng);
-    let mut human = HumanDriver::new(varied.clone(), driver_seed);
-    let (ticks, run) = drive(
-        course,
-        plant,
-        &mut human,
-        &profile,
-        perturbation,
-        perturbation_seed,
-        label,
-    )?;
-    let meta = MetaRecord {
-        format: RECORDING_FORMAT.to_owned(),
-        mode: "dataset".to_owned(),
+    let spec = SessionSpec {
+        mode: Mode::Demo,
         course: course.clone(),
-        plant: plant.clone(),
-        seed,
-        parameters: serde_json::json!({
-            "driver": varied,
-            "base_driver": driver.name,
-            "speed_profile": profile,
-            "perturbation": perturbation,
-            "label": label,
+        expert: None,
+        driver: Some(DriverSpec {
+            params: varied.clone(),
+            seed: Some(driver_seed),
+            disturbance: Some((perturbation, perturbation_seed)),
         }),
-    };
-    Ok(Maneuver {
-        meta,
-        ticks,
-        summary: run.summary(),
-        driver: driver.name.clone(),
+        guidance: GuidanceChoice::Off.into(),
+        speed: SpeedSpec::Profile { profile },
         seed,
-    })
+        plant: plant.clone(),
+        label: Label::Driver { label },
+    };
+    (spec, varied)
+}
+
+/// The recording's meta record of an accepted draw.
+fn meta_of(
+    ran_meta: MetaRecord,
+    spec: &SessionSpec,
+    base: &DriverParams,
+    varied: &DriverParams,
+) -> MetaRecord {
+    let (perturbation, label) = match (&spec.driver, &spec.label) {
+        (Some(d), Label::Driver { label }) => (d.disturbance.map(|(p, _)| p), Some(*label)),
+        _ => (None, None),
+    };
+    let profile = match &spec.speed {
+        SpeedSpec::Profile { profile } => Some(profile.clone()),
+        _ => None,
+    };
+    let mut meta = ran_meta;
+    meta.mode = "dataset".to_owned();
+    meta.parameters = serde_json::json!({
+        "driver": varied,
+        "base_driver": base.name,
+        "speed_profile": profile,
+        "perturbation": perturbation,
+        "label": label,
+    });
+    meta
+}
+
+/// An accepted draw as a maneuver.
+pub fn accepted(ran: Ran<impl Sized>, base: &DriverParams, varied: &DriverParams) -> Maneuver {
+    let meta = meta_of(ran.session.meta(), ran.session.spec(), base, varied);
+    Maneuver {
+        meta,
+        summary: ran.summary,
+        driver: base.name.clone(),
+        seed: ran.session.spec().seed,
+        ticks: ran.ticks,
+    }
+}
+
+/// Simulate one draw of `driver` on `course` with the randomness of `seed`
+/// (one trial of the executor, on this thread).
+pub fn simulate_maneuver(
+    course: &Course,
+    plant: &PlantParams,
+    driver: &DriverParams,
+    perturbation: Disturbance,
+    label: LabelKind,
+    seed: u64,
+) -> Result<Maneuver, StopReason> {
+    let (spec, varied) = maneuver_spec(course, plant, driver, perturbation, label, seed);
+    let open = |_: usize| -> Result<Job<()>, StopReason> {
+        Ok(Job {
+            session: spec.build(None).map_err(|_| StopReason::TimeLimit)?,
+            stop: DEMONSTRATION,
+            sink: (),
+        })
+    };
+    let close = |_: usize, ran: Ran<()>| -> Result<Next<Maneuver, ()>, StopReason> {
+        match ran.reason {
+            StopReason::Finished => Ok(Next::Done(accepted(ran, driver, &varied))),
+            other => Err(other),
+        }
+    };
+    Executor::sequential()
+        .run(1, &open, &close)?
+        .pop()
+        .ok_or(StopReason::TimeLimit)
+}
+
+impl From<std::convert::Infallible> for StopReason {
+    fn from(never: std::convert::Infallible) -> Self {
+        match never {}
+    }
 }
 
 impl Maneuver {
@@ -236,23 +209,69 @@ impl Maneuver {
 #[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
+    use crate::sim::time::TICK_DT_S;
+
+    /// A demonstration by `params` (noise seeded with `seed`, no
+    /// disturbance) on `profile`, to its end.
+    fn drive(
+        course: &Course,
+        params: DriverParams,
+        seed: u64,
+        profile: &SpeedProfile,
+        label: LabelKind,
+    ) -> Result<(Vec<TickRecord>, Ran<()>), StopReason> {
+        let spec = SessionSpec {
+            mode: Mode::Demo,
+            course: course.clone(),
+            expert: None,
+            driver: Some(DriverSpec {
+                params,
+                seed: Some(seed),
+                disturbance: None,
+            }),
+            guidance: GuidanceChoice::Off.into(),
+            speed: SpeedSpec::Profile {
+                profile: profile.clone(),
+            },
+            seed: 0,
+            plant: PlantParams::default(),
+            label: Label::Driver { label },
+        };
+        let open = |_: usize| -> Result<Job<()>, StopReason> {
+            Ok(Job {
+                session: spec.build(None).unwrap(),
+                stop: DEMONSTRATION,
+                sink: (),
+            })
+        };
+        let close = |_: usize, mut ran: Ran<()>| -> Result<Next<_, ()>, StopReason> {
+            match ran.reason {
+                StopReason::Finished => Ok(Next::Done((std::mem::take(&mut ran.ticks), ran))),
+                other => Err(other),
+            }
+        };
+        Executor::sequential()
+            .run(1, &open, &close)?
+            .pop()
+            .ok_or(StopReason::TimeLimit)
+    }
 
     /// Drive the default slalom at a constant speed with expert `d`:
     /// (cone-free finish, peak lateral acceleration).
     fn drive_constant(d: usize, speed_mps: f64, seed: u64) -> (bool, f64) {
         let course = Course::default_slalom().unwrap();
-        let mut human = HumanDriver::new(styles::expert(d), seed);
         let profile = SpeedProfile::Constant { speed_mps };
         match drive(
             &course,
-            &PlantParams::default(),
-            &mut human,
+            styles::expert(d),
+            seed,
             &profile,
-            Perturbation::NONE,
-            0,
             LabelKind::Intended,
         ) {
-            Ok((_, run)) => (run.finished(), run.stats().peak_lateral_accel_mps2),
+            Ok((_, ran)) => (
+                ran.session.finished(),
+                ran.session.run().stats().peak_lateral_accel_mps2,
+            ),
             Err(_) => (false, f64::NAN),
         }
     }
@@ -292,17 +311,7 @@ mod tests {
         assert!(delay >= 3, "a delay of {delay} ticks shows too little");
         let profile = SpeedProfile::Constant { speed_mps: 10.0 };
         let labels = |kind: LabelKind| -> Vec<f64> {
-            let mut human = HumanDriver::new(params.clone(), 4);
-            let (ticks, _) = drive(
-                &course,
-                &PlantParams::default(),
-                &mut human,
-                &profile,
-                Perturbation::NONE,
-                0,
-                kind,
-            )
-            .unwrap();
+            let (ticks, _) = drive(&course, params.clone(), 4, &profile, kind).unwrap();
             ticks.iter().map(|t| t.expert_angle_rad.unwrap()).collect()
         };
         let wanted = labels(LabelKind::Wanted);
@@ -329,11 +338,11 @@ mod tests {
             &course,
             &PlantParams::default(),
             &reckless,
-            Perturbation::NONE,
+            Disturbance::NONE,
             LabelKind::Intended,
             3,
         );
-        assert_eq!(r.err(), Some(Rejection::ConeHit));
+        assert_eq!(r.err(), Some(StopReason::ConeHit));
     }
 
     #[test]
@@ -344,7 +353,7 @@ mod tests {
                 &course,
                 &PlantParams::default(),
                 &styles::expert(index as usize),
-                Perturbation::NONE,
+                Disturbance::NONE,
                 LabelKind::Intended,
                 index,
             )
@@ -377,7 +386,7 @@ mod tests {
     fn perturbation_moves_the_hand_not_the_label() {
         let course = Course::default_slalom().unwrap();
         let sigma = 5f64.to_radians();
-        let offsets = |p: Perturbation| {
+        let offsets = |p: Disturbance| {
             let m = simulate_maneuver(
                 &course,
                 &PlantParams::default(),
@@ -396,8 +405,8 @@ mod tests {
             let mean = d.iter().sum::<f64>() / n;
             d.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n
         };
-        let plain = offsets(Perturbation::NONE);
-        let disturbed = offsets(Perturbation {
+        let plain = offsets(Disturbance::NONE);
+        let disturbed = offsets(Disturbance {
             sigma_rad: sigma,
             time_s: 0.5,
         });

@@ -12,9 +12,8 @@ mod maneuver;
 
 use std::fs;
 use std::io::BufWriter;
+use std::num::NonZeroUsize;
 use std::path::{Path, PathBuf};
-use std::sync::Mutex;
-use std::sync::atomic::{AtomicUsize, Ordering};
 
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
@@ -25,11 +24,14 @@ use crate::expert::driver::DriverParams;
 pub use crate::expert::driver::LabelKind;
 use crate::expert::features::{FEATURE_NAMES, FEATURE_UNITS, PERMUTATIONS};
 use crate::expert::styles;
-use crate::session::recorder::{RecordError, Recorder};
+use crate::recording::recorder::{RecordError, Recorder};
+use crate::session::batch::{Executor, Job, Next, Ran, StopReason, TickSink};
+pub use crate::session::spec::Disturbance;
 use crate::sim::course::Course;
 use crate::sim::plant::PlantParams;
+use crate::sim::seed::mix_seed;
 
-pub use maneuver::{Maneuver, Perturbation, Rejection, simulate_maneuver};
+pub use maneuver::{Maneuver, maneuver_spec, simulate_maneuver};
 
 /// Identifies the manifest format.
 pub const DATASET_FORMAT: &str = "drivecoach-dataset/1";
@@ -57,14 +59,14 @@ pub struct DatasetConfig {
     pub plant: PlantParams,
     /// Worker threads.
     pub threads: usize,
-    /// Disturbance of the experts' hands (see [`Perturbation`]).
-    pub perturbation: Perturbation,
+    /// Disturbance of the experts' hands (see [`Disturbance`]).
+    pub perturbation: Disturbance,
     /// Which of the expert's angles becomes the label.
     pub label_kind: LabelKind,
 }
 
 /// The tick field the CNN is trained to predict: the angle the expert
-/// wants the wheel at (see [`Perturbation`] for why not the wheel's angle).
+/// wants the wheel at (see [`Disturbance`] for why not the wheel's angle).
 pub const LABEL_FIELD: &str = "expert_angle_rad";
 
 /// Train or test.
@@ -145,7 +147,7 @@ pub struct Manifest {
     pub label: String,
     /// The disturbance of the experts' hands.
     #[serde(default = "no_perturbation")]
-    pub perturbation: Perturbation,
+    pub perturbation: Disturbance,
     /// Which of the expert's angles the label is (DAgger rollouts added
     /// later use the same); older manifests used the intended angle.
     #[serde(default)]
@@ -156,8 +158,8 @@ fn legacy_label() -> String {
     "wheel.angle_rad".to_owned()
 }
 
-fn no_perturbation() -> Perturbation {
-    Perturbation::NONE
+fn no_perturbation() -> Disturbance {
+    Disturbance::NONE
 }
 
 /// Why the dataset could not be made.
@@ -191,19 +193,11 @@ pub enum DatasetError {
         /// Attempts made.
         attempts: u32,
         /// Why the last draw was rejected.
-        last: Rejection,
+        last: StopReason,
     },
     /// Bad configuration.
     #[error("bad dataset configuration: {0}")]
     Config(String),
-}
-
-/// SplitMix64 finaliser: decorrelates seeds derived from small integers.
-pub fn mix_seed(a: u64, b: u64) -> u64 {
-    let mut z = a ^ b.wrapping_mul(0x9E37_79B9_7F4A_7C15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
 }
 
 /// Which maneuvers are held out: a seeded shuffle, ≈ 73/573 of them.
@@ -219,34 +213,6 @@ pub fn test_indices(maneuvers: usize, seed: u64) -> Vec<usize> {
     let mut test: Vec<usize> = order.into_iter().take(count).collect();
     test.sort_unstable();
     test
-}
-
-fn draw(
-    cfg: &DatasetConfig,
-    index: usize,
-    driver: &DriverParams,
-) -> Result<(Maneuver, u32), DatasetError> {
-    let mut last = Rejection::Timeout;
-    for attempt in 0..MAX_ATTEMPTS {
-        let seed = mix_seed(mix_seed(cfg.seed, index as u64), u64::from(attempt));
-        match simulate_maneuver(
-            &cfg.course,
-            &cfg.plant,
-            driver,
-            cfg.perturbation,
-            cfg.label_kind,
-            seed,
-        ) {
-            Ok(m) => return Ok((m, attempt)),
-            Err(r) => last = r,
-        }
-    }
-    Err(DatasetError::NoCleanDraw {
-        index,
-        driver: driver.name.clone(),
-        attempts: MAX_ATTEMPTS,
-        last,
-    })
 }
 
 fn write_recording(path: &Path, m: &Maneuver) -> Result<(), DatasetError> {
@@ -266,40 +232,29 @@ fn write_recording(path: &Path, m: &Maneuver) -> Result<(), DatasetError> {
     Ok(())
 }
 
-/// `job(i)` for i in 0..n on `threads` workers, results in index order;
-/// `progress` is called once per finished job.
-fn parallel<T: Send>(
-    n: usize,
-    threads: usize,
-    job: &(dyn Fn(usize) -> Result<T, DatasetError> + Sync),
-    progress: &(dyn Fn() + Sync),
-) -> Result<Vec<T>, DatasetError> {
-    let next = AtomicUsize::new(0);
-    let results: Mutex<Vec<Option<Result<T, DatasetError>>>> =
-        Mutex::new((0..n).map(|_| None).collect());
-    std::thread::scope(|scope| {
-        for _ in 0..threads.max(1) {
-            scope.spawn(|| {
-                loop {
-                    let index = next.fetch_add(1, Ordering::Relaxed);
-                    if index >= n {
-                        break;
-                    }
-                    let r = job(index);
-                    if let Ok(mut all) = results.lock() {
-                        all[index] = Some(r);
-                    }
-                    progress();
-                }
-            });
-        }
-    });
-    let all = results
-        .into_inner()
-        .map_err(|_| DatasetError::Config("a worker thread panicked".into()))?;
-    all.into_iter()
-        .map(|r| r.ok_or_else(|| DatasetError::Config("a job was not run".into()))?)
-        .collect()
+impl From<std::convert::Infallible> for DatasetError {
+    fn from(never: std::convert::Infallible) -> Self {
+        match never {}
+    }
+}
+
+/// Which draw of its maneuver a demonstration is (its ticks go nowhere
+/// but the executor's list).
+#[derive(Debug, Clone, Copy)]
+struct Attempt(u32);
+
+impl TickSink for Attempt {
+    type Error = std::convert::Infallible;
+    fn tick(&mut self, _: &crate::session::messages::TickRecord) -> Result<(), Self::Error> {
+        Ok(())
+    }
+}
+
+fn executor(threads: usize) -> Executor {
+    Executor {
+        threads: NonZeroUsize::new(threads).unwrap_or(NonZeroUsize::MIN),
+        ..Executor::default()
+    }
 }
 
 fn write_manifest(dir: &Path, manifest: &Manifest) -> Result<(), DatasetError> {
@@ -357,23 +312,34 @@ pub fn add_rollouts(
     if drivers.is_empty() {
         return Err(DatasetError::Config("manifest lists no drivers".into()));
     }
-    let job = |i: usize| {
+    let open = |i: usize| -> Result<Job<()>, DatasetError> {
         let index = first + i;
         let driver = &drivers[i % drivers.len()];
-        let m = dagger::rollout(
+        let (spec, _) = dagger::rollout_spec(
             &course,
             &plant,
-            model,
             driver,
             manifest.label_kind,
             dagger::rollout_seed(manifest.seed, index),
-        )
-        .map_err(|e| DatasetError::Config(format!("rollout {index}: {e}")))?;
+        );
+        Ok(Job {
+            session: spec
+                .build(Some(model))
+                .map_err(|e| DatasetError::Config(format!("rollout {index}: {e}")))?,
+            stop: dagger::ROLLOUT,
+            sink: (),
+        })
+    };
+    let close = |i: usize, ran: Ran<()>| -> Result<Next<ManeuverEntry, ()>, DatasetError> {
+        let index = first + i;
+        let driver = &drivers[i % drivers.len()];
+        let m = dagger::maneuver(ran, driver, model);
         let file = format!("r{index:04}.mcap");
         write_recording(&dir.join(&file), &m)?;
-        Ok(dagger::entry(&m, index, file))
+        progress();
+        Ok(Next::Done(dagger::entry(&m, index, file)))
     };
-    let entries = parallel(rollouts, threads, &job, progress)?;
+    let entries = executor(threads).run(rollouts, &open, &close)?;
     manifest.maneuvers.extend(entries);
     write_manifest(dir, &manifest)?;
     Ok(manifest)
@@ -405,19 +371,58 @@ pub fn generate(
     })?;
     let drivers: Vec<DriverParams> = (0..cfg.drivers).map(styles::expert).collect();
     let test = test_indices(cfg.maneuvers, cfg.seed);
-    let job = |index: usize| {
+    // A draw is (maneuver index, attempt); a rejected draw is redrawn in
+    // its slot with the next attempt's seed.
+    let draw = |index: usize, attempt: u32| -> Result<Job<Attempt>, DatasetError> {
         let driver = &drivers[index % drivers.len()];
-        let split = if test.binary_search(&index).is_ok() {
-            Split::Test
-        } else {
-            Split::Train
-        };
-        let (m, rejected) = draw(cfg, index, driver)?;
-        let file = format!("m{index:04}.mcap");
-        write_recording(&cfg.out_dir.join(&file), &m)?;
-        Ok(m.entry(index, file, split, rejected))
+        let seed = mix_seed(mix_seed(cfg.seed, index as u64), u64::from(attempt));
+        let (spec, _) = maneuver_spec(
+            &cfg.course,
+            &cfg.plant,
+            driver,
+            cfg.perturbation,
+            cfg.label_kind,
+            seed,
+        );
+        Ok(Job {
+            session: spec
+                .build(None)
+                .map_err(|e| DatasetError::Config(format!("maneuver {index}: {e}")))?,
+            stop: maneuver::DEMONSTRATION,
+            sink: Attempt(attempt),
+        })
     };
-    let maneuvers = parallel(cfg.maneuvers, cfg.threads, &job, progress)?;
+    let close =
+        |index: usize, ran: Ran<Attempt>| -> Result<Next<ManeuverEntry, Attempt>, DatasetError> {
+            let Attempt(attempt) = ran.sink;
+            let driver = &drivers[index % drivers.len()];
+            if ran.reason != StopReason::Finished {
+                if attempt + 1 >= MAX_ATTEMPTS {
+                    return Err(DatasetError::NoCleanDraw {
+                        index,
+                        driver: driver.name.clone(),
+                        attempts: MAX_ATTEMPTS,
+                        last: ran.reason,
+                    });
+                }
+                return Ok(Next::Again(Box::new(draw(index, attempt + 1)?)));
+            }
+            let varied = match &ran.session.spec().driver {
+                Some(d) => d.params.clone(),
+                None => driver.clone(),
+            };
+            let m = maneuver::accepted(ran, driver, &varied);
+            let split = if test.binary_search(&index).is_ok() {
+                Split::Test
+            } else {
+                Split::Train
+            };
+            let file = format!("m{index:04}.mcap");
+            write_recording(&cfg.out_dir.join(&file), &m)?;
+            progress();
+            Ok(Next::Done(m.entry(index, file, split, attempt)))
+        };
+    let maneuvers = executor(cfg.threads).run(cfg.maneuvers, &|i| draw(i, 0), &close)?;
     let manifest = Manifest {
         format: DATASET_FORMAT.to_owned(),
         seed: cfg.seed,
@@ -449,13 +454,5 @@ mod tests {
         assert_eq!(test, test_indices(PAPER_MANEUVERS, 1));
         assert_ne!(test, test_indices(PAPER_MANEUVERS, 2));
         assert_eq!(test_indices(16, 5).len(), 2, "round(16·73/573)");
-    }
-
-    #[test]
-    fn seeds_are_decorrelated() {
-        let a = mix_seed(1, 0);
-        let b = mix_seed(1, 1);
-        assert_ne!(a, b);
-        assert!((a ^ b).count_ones() > 16);
     }
 }

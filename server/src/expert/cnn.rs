@@ -116,6 +116,20 @@ fn compare_json<T: serde::Serialize>(
     }
 }
 
+/// Batch sizes a [`CnnBatcher`] has plans for. A call with `n` matrices
+/// runs the largest sizes that fit (37 = 32 + 4 + 1); a lone matrix runs
+/// in the batch of 2, padded.
+///
+/// Why not 1, nor above 32: tract multiplies a batch of one with its
+/// matrix-*vector* kernels and batches of 2 to 32 (and 48) with its
+/// matrix-*matrix* kernels, which round differently (in the last bits of
+/// the f32 answer); above 32 it changes strategy again. Every answer the
+/// server gives — live sessions one at a time, batch executors many at a
+/// time — goes through the batch-2-to-32 kernels, so an answer is the
+/// same bits whatever batch it was in (tested), and a trial is the same
+/// whatever the thread and lane count.
+pub const BATCH_SIZES: [usize; 5] = [2, 4, 8, 16, 32];
+
 /// A loaded, checked and optimised model, shared by all sessions.
 #[derive(Debug)]
 pub struct CnnModel {
@@ -123,6 +137,11 @@ pub struct CnnModel {
     batch: usize,
     metadata: ModelMetadata,
     path: PathBuf,
+    /// The decoded graph, for plans at other batch sizes.
+    source: InferenceModel,
+    /// The optimised plan of each of [`BATCH_SIZES`], made on first use.
+    batch_plans: [std::sync::OnceLock<Result<Arc<TypedRunnableModel>, String>>; BATCH_SIZES.len()],
+    knobs: &'static [(&'static str, &'static str)],
 }
 
 fn load_error(path: &Path, e: impl std::fmt::Display) -> ModelError {
@@ -152,7 +171,7 @@ impl CnnModel {
     fn load_tuned(
         path: impl AsRef<Path>,
         batch: usize,
-        knobs: &[(&str, &str)],
+        knobs: &'static [(&'static str, &'static str)],
     ) -> Result<Arc<Self>, ModelError> {
         let path = path.as_ref();
         let scope = KnobScope::new(knobs.iter().copied()).map_err(|e| load_error(path, e))?;
@@ -169,21 +188,42 @@ impl CnnModel {
         };
         metadata.check()?;
         let batch = batch.max(1);
+        let source = onnx
+            .model_for_proto_model(&proto)
+            .map_err(|e| load_error(path, e))?;
         let plan = scope
-            .enter(|| {
-                onnx.model_for_proto_model(&proto).and_then(|m| {
-                    m.with_input_fact(0, f32::fact([batch, 1, MATRIX_ROWS, FEATURE_COUNT]).into())?
-                        .into_optimized()?
-                        .into_runnable()
-                })
-            })
+            .enter(|| plan_for(&source, batch))
             .map_err(|e| load_error(path, e))?;
         Ok(Arc::new(Self {
             plan,
             batch,
             metadata,
             path: path.to_owned(),
+            source,
+            batch_plans: Default::default(),
+            knobs,
         }))
+    }
+
+    /// The plan for one of [`BATCH_SIZES`] (by its index), made once.
+    fn batch_plan(&self, size_index: usize) -> Result<Arc<TypedRunnableModel>, ExpertError> {
+        let size = BATCH_SIZES[size_index];
+        let made = self.batch_plans[size_index].get_or_init(|| {
+            KnobScope::new(self.knobs.iter().copied())
+                .and_then(|scope| scope.enter(|| plan_for(&self.source, size)))
+                .map_err(|e| format!("{e:#}"))
+        });
+        made.clone()
+            .map_err(|e| ExpertError::Inference(format!("plan for batch {size}: {e}")))
+    }
+
+    /// A batch runner (one per thread) sharing this model's plans.
+    pub fn batcher(self: &Arc<Self>) -> CnnBatcher {
+        CnnBatcher {
+            model: Arc::clone(self),
+            states: (0..BATCH_SIZES.len()).map(|_| None).collect(),
+            input: Vec::new(),
+        }
     }
 
     /// The model's metadata.
@@ -211,7 +251,108 @@ impl CnnModel {
             model: Arc::clone(self),
             state,
             input: vec![0.0; self.batch * MATRIX_ROWS * FEATURE_COUNT],
+            one: self.batcher(),
+            answer: Vec::with_capacity(1),
         })
+    }
+}
+
+fn plan_for(source: &InferenceModel, batch: usize) -> TractResult<Arc<TypedRunnableModel>> {
+    source
+        .clone()
+        .with_input_fact(0, f32::fact([batch, 1, MATRIX_ROWS, FEATURE_COUNT]).into())?
+        .into_optimized()?
+        .into_runnable()
+}
+
+fn to_input(matrices: &[FeatureMatrix], input: &mut Vec<f32>) {
+    input.clear();
+    input.extend(
+        matrices
+            .iter()
+            .flat_map(|m| m.iter().flatten())
+            .map(|&v| v as f32),
+    );
+}
+
+fn run_plan(
+    state: &mut TypedSimpleState,
+    shape: &[usize],
+    input: &[f32],
+) -> Result<Vec<f64>, ExpertError> {
+    let err = |e: TractError| ExpertError::Inference(format!("{e:#}"));
+    let tensor = Tensor::from_shape(shape, input).map_err(err)?;
+    let out = state.run(tvec!(tensor.into())).map_err(err)?;
+    let first = out
+        .first()
+        .ok_or_else(|| ExpertError::Inference("model produced no output".into()))?;
+    let plain = first.try_as_plain_ram().map_err(err)?;
+    let view = plain.as_slice::<f32>().map_err(err)?;
+    Ok(view.iter().map(|&v| f64::from(v)).collect())
+}
+
+fn finite(angle: f64) -> Result<f64, ExpertError> {
+    if angle.is_finite() {
+        Ok(angle)
+    } else {
+        Err(ExpertError::NonFinite(angle))
+    }
+}
+
+/// Runs the CNN for many sessions at once (the batch executor's workers,
+/// one each). An answer does not depend on the batch it was in: every
+/// sample's output equals its batch-of-one output, bit for bit (tested).
+#[derive(Debug)]
+pub struct CnnBatcher {
+    model: Arc<CnnModel>,
+    states: Vec<Option<TypedSimpleState>>,
+    input: Vec<f32>,
+}
+
+impl CnnBatcher {
+    /// The model.
+    pub fn model(&self) -> &Arc<CnnModel> {
+        &self.model
+    }
+
+    /// The angle for each matrix, in order, appended to `out`.
+    pub fn infer(&mut self, matrices: &[FeatureMatrix], out: &mut Vec<Result<f64, ExpertError>>) {
+        let mut rest = matrices;
+        while !rest.is_empty() {
+            let k = BATCH_SIZES
+                .iter()
+                .rposition(|&s| s <= rest.len())
+                .unwrap_or(0);
+            let size = BATCH_SIZES[k].min(rest.len());
+            let (chunk, tail) = rest.split_at(size);
+            rest = tail;
+            match self.run_chunk(k, chunk, BATCH_SIZES[k]) {
+                Ok(angles) => out.extend(angles.into_iter().take(size).map(finite)),
+                Err(e) => out.extend(chunk.iter().map(|_| Err(e.clone()))),
+            }
+        }
+    }
+
+    fn run_chunk(
+        &mut self,
+        k: usize,
+        chunk: &[FeatureMatrix],
+        size: usize,
+    ) -> Result<Vec<f64>, ExpertError> {
+        if self.states[k].is_none() {
+            let plan = self.model.batch_plan(k)?;
+            let state = plan
+                .spawn()
+                .map_err(|e| ExpertError::Inference(format!("{e:#}")))?;
+            self.states[k] = Some(state);
+        }
+        let Some(state) = self.states[k].as_mut() else {
+            return Err(ExpertError::Inference("no plan state".into()));
+        };
+        to_input(chunk, &mut self.input);
+        // Padding (a lone matrix in the batch of 2) is zeros; its answer is dropped.
+        self.input.resize(size * MATRIX_ROWS * FEATURE_COUNT, 0.0);
+        run_plan(state, &[size, 1, MATRIX_ROWS, FEATURE_COUNT], &self.input)
     }
 }
 
@@ -221,9 +362,17 @@ pub struct CnnRunner {
     model: Arc<CnnModel>,
     state: TypedSimpleState,
     input: Vec<f32>,
+    /// Single answers go through the batched kernels ([`BATCH_SIZES`]).
+    one: CnnBatcher,
+    answer: Vec<Result<f64, ExpertError>>,
 }
 
 impl CnnRunner {
+    /// The model this runner runs.
+    pub fn model(&self) -> &Arc<CnnModel> {
+        &self.model
+    }
+
     /// Infer a full batch (`matrices.len()` ≤ batch; the rest is padding).
     pub fn infer_batch(&mut self, matrices: &[FeatureMatrix]) -> Result<Vec<f64>, ExpertError> {
         let batch = self.model.batch;
@@ -250,18 +399,14 @@ impl CnnRunner {
         Ok(view.iter().take(n).map(|&v| f64::from(v)).collect())
     }
 
-    /// Infer one matrix.
+    /// Infer one matrix: the answer a batch of any size gives it.
     pub fn infer(&mut self, matrix: &FeatureMatrix) -> Result<f64, ExpertError> {
-        let out = self.infer_batch(std::slice::from_ref(matrix))?;
-        let angle = out
-            .first()
-            .copied()
-            .ok_or_else(|| ExpertError::Inference("empty output".into()))?;
-        if angle.is_finite() {
-            Ok(angle)
-        } else {
-            Err(ExpertError::NonFinite(angle))
-        }
+        self.answer.clear();
+        self.one
+            .infer(std::slice::from_ref(matrix), &mut self.answer);
+        self.answer
+            .pop()
+            .unwrap_or_else(|| Err(ExpertError::Inference("empty output".into())))
     }
 }
 
@@ -297,5 +442,54 @@ impl Expert for CnnExpert {
 
     fn desired_wheel_angle_rad(&mut self, obs: &Observation<'_>) -> Result<f64, ExpertError> {
         self.runner.infer(&feature_matrix(obs.features))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    /// A sample's answer does not depend on the batch it is in: batches of
+    /// every size and split, at every position, give each sample's
+    /// batch-of-one output bit for bit. The batch executor's determinism
+    /// (same trial whatever the thread and lane count) rests on this.
+    #[test]
+    fn batched_answers_equal_batch_of_one_bit_for_bit() {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../models/expert.onnx");
+        let model = CnnModel::load(path).unwrap_or_else(|e| panic!("{e}"));
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let matrices: Vec<FeatureMatrix> = (0..100)
+            .map(|_| {
+                let mut m = [[0.0; FEATURE_COUNT]; MATRIX_ROWS];
+                for v in m.iter_mut().flatten() {
+                    *v = rng.random_range(-3.0..3.0);
+                }
+                m
+            })
+            .collect();
+        let mut single = model.runner().unwrap_or_else(|e| panic!("{e}"));
+        let alone: Vec<u64> = matrices
+            .iter()
+            .map(|m| {
+                single
+                    .infer(m)
+                    .map(f64::to_bits)
+                    .unwrap_or_else(|e| panic!("{e}"))
+            })
+            .collect();
+        let mut batcher = model.batcher();
+        for n in [1usize, 2, 3, 7, 16, 31, 33, 64, 100] {
+            for start in [0usize, 1, 5] {
+                let end = (start + n).min(matrices.len());
+                let mut out = Vec::new();
+                batcher.infer(&matrices[start..end], &mut out);
+                let bits: Vec<u64> = out
+                    .into_iter()
+                    .map(|r| r.map(f64::to_bits).unwrap_or_else(|e| panic!("{e}")))
+                    .collect();
+                assert_eq!(bits, alone[start..end], "batch of {n} from {start}");
+            }
+        }
     }
 }

@@ -101,7 +101,7 @@ pub struct HumanDriver {
 }
 
 /// Which of a driver's angles a dataset labels its ticks with.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "snake_case")]
 pub enum LabelKind {
     /// The angle the driver's hand aims at: the wanted angle after the

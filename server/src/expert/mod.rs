@@ -30,7 +30,7 @@ pub struct Observation<'a> {
 }
 
 /// Why an expert could not answer.
-#[derive(Debug, thiserror::Error)]
+#[derive(Debug, Clone, thiserror::Error)]
 pub enum ExpertError {
     /// The model failed to run.
     #[error("expert model inference failed: {0}")]

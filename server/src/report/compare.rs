@@ -5,8 +5,8 @@
 
 use serde::Serialize;
 
+use crate::session::batch::{is_clean, mean};
 use crate::session::metrics::TrialMetrics;
-use crate::session::plan::{is_clean, mean};
 
 /// One driver's smoothness on one trace.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -228,7 +228,7 @@ pub fn cone_hit_cut(hits_without: u32, hits_with: u32) -> Option<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::session::plan::tests::metrics;
+    use crate::session::batch::tests::metrics;
 
     fn names() -> [String; 2] {
         ["d1".to_owned(), "d2".to_owned()]

@@ -3,13 +3,14 @@
 //! smoothness comparison against the synthetic experts on the same speed
 //! traces, and the simulated novice with guidance off, fixed and fading.
 //!
-//! Everything runs headless through [`crate::session::plan`]; trial `i`
-//! of a batch has seed `mix_seed(seed, i)`, exactly as `drivecoach run`, so
-//! any row of the report can be re-run there. The numbers are whatever the
-//! model does: nothing here tunes or filters them.
+//! Everything runs headless through the batch executor
+//! ([`crate::session::batch`]) on [`TrialPlan`]s; trial `i` of a batch has
+//! seed `mix_seed(seed, i)`, exactly as `drivecoach run`, so any row of
+//! the report can be re-run there. The numbers are whatever the model
+//! does: nothing here tunes or filters them.
 //!
-//! Layer: depends on `session`, `expert`, `sim` and `dataset` (for the seed
-//! rule); nothing depends on it. Writing files happens only in [`write`].
+//! Layer: depends on `session`, `expert` and `sim`; nothing depends on it.
+//! Writing files happens only in [`write`].
 
 pub mod compare;
 pub mod plots;
@@ -19,21 +20,21 @@ mod tests;
 
 use std::num::NonZeroUsize;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 use std::time::Instant;
 
 use serde::Serialize;
 
-use crate::dataset::mix_seed;
-use crate::expert::styles;
+use crate::expert::cnn::CnnModel;
 use crate::guidance::GuidanceConfig;
+use crate::session::batch::{BatchSummary, Executor, Job, Next, Ran, StopRule, mean};
 use crate::session::messages::TickRecord;
 use crate::session::metrics::TrialMetrics;
-use crate::session::plan::{
-    BatchError, BatchSummary, ExpertSource, GuidanceChoice, Mode, SpeedSource, TrialPlan, mean,
+use crate::session::spec::{
+    DriverChoice, DriverSpec, ExpertChoice, GuidanceChoice, Mode, SessionSpec, SpecError, TrialPlan,
 };
-use crate::session::trial::TrialOutcome;
 use crate::sim::course::Course;
-use crate::sim::plant::PlantParams;
+use crate::sim::seed::mix_seed;
 use crate::sim::speed_profile::RandomProfileSpec;
 use compare::{Smoothness, cone_hit_cut, smoothness};
 
@@ -51,7 +52,9 @@ pub const FIG8_TRACES: usize = 2;
 pub struct ReportConfig {
     /// Who gives θd: the CNN (what the report is for) or, in tests, a
     /// synthetic expert.
-    pub expert: ExpertSource,
+    pub expert: ExpertChoice,
+    /// The CNN, when the expert is the CNN.
+    pub model: Option<Arc<CnnModel>>,
     /// How the report names it: the model file as the user gave it.
     pub expert_label: String,
     /// The course.
@@ -73,9 +76,9 @@ pub struct ReportConfig {
 /// Why the report could not be made.
 #[derive(Debug, thiserror::Error)]
 pub enum ReportError {
-    /// A trial failed to run.
+    /// A trial could not be built.
     #[error("running trials: {0}")]
-    Batch(#[from] BatchError),
+    Spec(#[from] SpecError),
     /// A file could not be written.
     #[error("writing {path}: {source}")]
     Io {
@@ -141,7 +144,7 @@ pub struct PaperTrials {
     /// Success rate and means.
     #[serde(flatten)]
     pub summary: BatchSummary,
-    /// Wall time of the run, s (sequential, one thread, like `drivecoach run`).
+    /// Wall time of the run, s (on the batch executor, like `drivecoach run`).
     pub wall_time_s: f64,
     /// The bar for it, s.
     pub target_wall_time_s: f64,
@@ -222,6 +225,51 @@ fn seeds(base: u64, n: usize) -> Vec<u64> {
     (0..n).map(|i| mix_seed(base, i as u64)).collect()
 }
 
+/// A finished trial as the report keeps it.
+#[derive(Debug, Clone)]
+pub struct TrialOutcome {
+    /// Its ticks (empty unless kept).
+    pub ticks: Vec<TickRecord>,
+    /// Its metrics.
+    pub metrics: TrialMetrics,
+}
+
+impl From<std::convert::Infallible> for ReportError {
+    fn from(never: std::convert::Infallible) -> Self {
+        match never {}
+    }
+}
+
+/// Trials `first..first + n` of `plan` on the executor, in order.
+fn run_trials(
+    cfg: &ReportConfig,
+    plan: &TrialPlan,
+    first: usize,
+    n: usize,
+    keep_ticks: bool,
+    on_done: &(dyn Fn() + Sync),
+) -> Result<Vec<TrialOutcome>, ReportError> {
+    let exec = Executor {
+        threads: cfg.threads,
+        ..Executor::default()
+    };
+    let open = |i: usize| -> Result<Job<()>, ReportError> {
+        Ok(Job {
+            session: plan.trial(first + i).build(cfg.model.as_ref())?,
+            stop: StopRule::TRIAL,
+            sink: (),
+        })
+    };
+    let close = |_: usize, ran: Ran<()>| -> Result<Next<TrialOutcome, ()>, ReportError> {
+        on_done();
+        Ok(Next::Done(TrialOutcome {
+            ticks: if keep_ticks { ran.ticks } else { Vec::new() },
+            metrics: ran.metrics,
+        }))
+    };
+    exec.run(n, &open, &close)
+}
+
 fn lines(seeds: &[u64], outcomes: &[TrialOutcome]) -> Vec<TrialLine> {
     outcomes
         .iter()
@@ -247,61 +295,62 @@ pub fn evaluate(
 ) -> Result<Evaluation, ReportError> {
     let started = Instant::now();
     let speed_spec = RandomProfileSpec::default();
-    let plan = |mode, driver, guidance| TrialPlan {
-        mode,
-        course: cfg.course.clone(),
-        plant: PlantParams::default(),
-        expert: cfg.expert.clone(),
-        driver,
-        guidance,
-        speed: SpeedSource::Random(speed_spec.clone()),
+    let plan = |mode, driver: Option<DriverChoice>, guidance: GuidanceChoice| TrialPlan {
+        spec: SessionSpec {
+            driver: driver.map(DriverSpec::from),
+            guidance: guidance.into(),
+            ..SessionSpec::new(mode, cfg.course.clone(), cfg.expert, 0)
+        },
+        seed: cfg.seed,
     };
-    let autopilot = plan(Mode::Autopilot, styles::expert(0), GuidanceChoice::Fixed);
+    let autopilot = plan(Mode::Autopilot, None, GuidanceChoice::Fixed);
 
-    // 1. The paper trials, one after the other as `drivecoach run` does, timed.
+    // 1. The paper trials, timed, as `drivecoach run` runs them.
     let paper_seeds = seeds(cfg.seed, cfg.trials);
     let paper_started = Instant::now();
-    let mut paper = Vec::with_capacity(cfg.trials);
-    for &seed in &paper_seeds {
-        paper.push(autopilot.run::<std::io::Cursor<Vec<u8>>>(seed, None)?);
+    let paper = run_trials(cfg, &autopilot, 0, cfg.trials, true, &|| {
         on_trial("paper trials");
-    }
+    })?;
     let paper_wall_s = paper_started.elapsed().as_secs_f64();
 
     // 2. The synthetic experts on the same speed traces (demo: no guidance).
-    let mut expert_runs = Vec::with_capacity(styles::EXPERT_COUNT);
-    for k in 0..styles::EXPERT_COUNT {
-        let driver = styles::expert(k);
-        let name = driver.name.clone();
-        let demo = plan(Mode::Demo, driver, GuidanceChoice::Off);
-        let outcomes = demo.run_many(&paper_seeds, cfg.threads, true, &|| {
+    let experts = [
+        DriverChoice::D1,
+        DriverChoice::D2,
+        DriverChoice::D3,
+        DriverChoice::D4,
+    ];
+    let mut expert_runs = Vec::with_capacity(experts.len());
+    for driver in experts {
+        let demo = plan(Mode::Demo, Some(driver), GuidanceChoice::Off);
+        let outcomes = run_trials(cfg, &demo, 0, cfg.trials, true, &|| {
             on_trial("experts on the same traces");
         })?;
-        expert_runs.push((name, outcomes));
+        expert_runs.push((driver.name().to_owned(), outcomes));
     }
 
     // 3. Many trials. The first ones are the paper trials (same seeds), so
     // only the rest are run.
-    let many_seeds = seeds(cfg.seed, cfg.many);
     let mut many: Vec<TrialMetrics> = paper
         .iter()
         .take(cfg.many)
         .map(|o| o.metrics.clone())
         .collect();
-    let rest = many_seeds.get(many.len()..).unwrap_or_default();
-    let more = autopilot.run_many(rest, cfg.threads, false, &|| on_trial("many trials"))?;
+    let rest = cfg.many.saturating_sub(many.len());
+    let more = run_trials(cfg, &autopilot, many.len(), rest, false, &|| {
+        on_trial("many trials");
+    })?;
     many.extend(more.into_iter().map(|o| o.metrics));
 
     // 4. The simulated novice, guidance off / fixed / fading.
-    let novice_seeds = seeds(cfg.seed, cfg.novice_trials);
     let mut modes = Vec::with_capacity(3);
     for guidance in [
         GuidanceChoice::Off,
         GuidanceChoice::Fixed,
         GuidanceChoice::Fading,
     ] {
-        let trainee = plan(Mode::Trainee, styles::novice(), guidance);
-        let outcomes = trainee.run_many(&novice_seeds, cfg.threads, false, &|| {
+        let trainee = plan(Mode::Trainee, Some(DriverChoice::Novice), guidance);
+        let outcomes = run_trials(cfg, &trainee, 0, cfg.novice_trials, false, &|| {
             on_trial("simulated novice");
         })?;
         modes.push(NoviceMode {
@@ -337,9 +386,9 @@ pub fn evaluate(
     let report = Report {
         setup: Setup {
             model: cfg.expert_label.clone(),
-            model_metrics: match &cfg.expert {
-                ExpertSource::Cnn(model) => model.metadata().json("metrics"),
-                ExpertSource::Synthetic(_) => None,
+            model_metrics: match (&cfg.expert, &cfg.model) {
+                (ExpertChoice::Cnn, Some(model)) => model.metadata().json("metrics"),
+                _ => None,
             },
             course: cfg.course.name.clone(),
             course_source: cfg.course_source.clone(),
@@ -350,7 +399,7 @@ pub fn evaluate(
             threads: cfg.threads.get(),
             speed_min_kmh: speed_spec.min_mps * 3.6,
             speed_max_kmh: speed_spec.max_mps * 3.6,
-            autopilot_guidance: autopilot.guidance_config(),
+            autopilot_guidance: autopilot.spec.guidance_config(),
         },
         paper: PaperTrials {
             trials: lines(&paper_seeds, &paper),

@@ -4,7 +4,8 @@
 use std::fmt::Write;
 
 use super::{FIG8_TRACES, Report, TrialLine};
-use crate::session::plan::{BatchSummary, GuidanceChoice};
+use crate::session::batch::BatchSummary;
+use crate::session::spec::GuidanceChoice;
 
 /// Names of the figure files, in report order, with their captions.
 pub const FIGURES: [(&str, &str); 3] = [

@@ -6,11 +6,13 @@ use std::num::NonZeroUsize;
 
 use super::plots::FIGURE_SIZE_PX;
 use super::*;
-use crate::session::plan::is_clean;
+use crate::expert::styles;
+use crate::session::batch::is_clean;
 
 fn config() -> ReportConfig {
     ReportConfig {
-        expert: ExpertSource::Synthetic(styles::expert(0)),
+        expert: ExpertChoice::D1,
+        model: None,
         expert_label: "synthetic:d1".to_owned(),
         course: Course::default_slalom().unwrap_or_else(|e| panic!("{e}")),
         course_source: "built-in".to_owned(),
@@ -55,17 +57,11 @@ fn a_small_report_runs_writes_and_agrees_with_single_trials() {
 
     // The paper trial i is `drivecoach run`'s trial i with the same seed.
     let plan = TrialPlan {
-        mode: Mode::Autopilot,
-        course: cfg.course.clone(),
-        plant: PlantParams::default(),
-        expert: cfg.expert.clone(),
-        driver: styles::expert(0),
-        guidance: GuidanceChoice::Fixed,
-        speed: SpeedSource::Random(RandomProfileSpec::default()),
+        spec: SessionSpec::new(Mode::Autopilot, cfg.course.clone(), cfg.expert, 0),
+        seed: cfg.seed,
     };
-    let third = plan
-        .run::<std::io::Cursor<Vec<u8>>>(mix_seed(cfg.seed, 1), None)
-        .unwrap_or_else(|e| panic!("{e}"));
+    let single = run_trials(&cfg, &plan, 1, 1, false, &|| {}).unwrap_or_else(|e| panic!("{e}"));
+    let third = &single[0];
     assert_eq!(r.paper.trials[1].seed, mix_seed(cfg.seed, 1));
     assert_eq!(r.paper.trials[1].metrics, third.metrics);
     assert!(

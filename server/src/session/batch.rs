@@ -1,256 +1,381 @@
-//! Batches of automated trials: how trial `i` of a batch is built (its
-//! seed, speed profile, expert, pilot and guidance) and the batch's
-//! aggregate metrics. Shared by `drivecoach run` and the server's
-//! `POST /api/runs`, so both give the same trials for the same request.
-//! Pure: no files, no threads; the callers record and schedule.
+//! The one executor of batches of trials: `drivecoach run`, the report, the
+//! dataset's demonstrations, DAgger rollouts and the API's automated runs
+//! all hand it jobs ([`Job`]: a built session, when to stop it, where its
+//! ticks go) and get back each finished trial ([`Ran`]) in index order.
+//!
+//! Speed: trials run on every core (one scoped thread per worker), and
+//! each worker steps up to [`Executor::lanes`] trials in lockstep so that
+//! the CNN runs once per tick for all of them ([`CnnBatcher`]) instead of
+//! once per trial. Results do not depend on the thread or lane count: each
+//! trial is a pure function of its job, and a CNN answer does not depend
+//! on what else is in its batch (pinned by the CNN's tests).
+//!
+//! Pure apart from the threads: sinks (recorders) are handed in by the
+//! caller; nothing here opens a file.
 
-use std::sync::Arc;
+use std::convert::Infallible;
+use std::num::NonZeroUsize;
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
-use super::live::{Pilot, Session, SessionSetup, SpeedControl};
-use super::metrics::TrialMetrics;
-use super::trial::MAX_TRIAL_S;
-use crate::dataset::mix_seed;
-use crate::expert::cnn::{CnnExpert, CnnModel};
-use crate::expert::driver::{DriverParams, HumanDriver};
-use crate::expert::{Expert, ExpertError, styles};
-use crate::guidance::{AuthorityMode, FadingParams, GuidanceConfig, GuidanceConfigError};
-use crate::sim::course::Course;
-use crate::sim::plant::PlantParams;
-use crate::sim::speed_profile::{RandomProfileSpec, SpeedProfile, SpeedProfileError};
+use super::live::Session;
+use super::messages::{SummaryRecord, TickRecord};
+use super::metrics::{TrialMetrics, trial_metrics};
+use super::spec::{ExpertSlot, MAX_TRIAL_S};
+use crate::expert::cnn::CnnBatcher;
+use crate::expert::features::FeatureMatrix;
+use crate::sim::time::TICK_HZ;
 
-/// Who drives a trial.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
-#[serde(rename_all = "snake_case")]
-pub enum TrialMode {
-    /// Hands off: the expert + PD guidance steer alone.
-    Autopilot,
-    /// A simulated trainee drives with guidance.
-    Trainee,
-    /// A synthetic expert drives without guidance.
-    Demo,
+/// Trials each worker steps in lockstep by default: enough that a CNN
+/// batch amortises tract's per-call cost (README, Benchmarks), few enough
+/// that the trials' tick lists stay small in memory.
+pub const DEFAULT_LANES: usize = 32;
+
+/// When a trial stops.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct StopRule {
+    /// Stop when this many ticks have run.
+    pub max_ticks: u64,
+    /// Stop when the car has been off the road this many ticks.
+    pub max_off_road_ticks: Option<u64>,
+    /// Stop at the first cone touched, set entered or road edge crossed
+    /// (a demonstration that is not clean is of no use).
+    pub stop_unclean: bool,
 }
 
-impl TrialMode {
-    /// The mode's name as recorded.
-    pub fn name(self) -> &'static str {
-        match self {
-            TrialMode::Autopilot => "autopilot",
-            TrialMode::Trainee => "trainee",
-            TrialMode::Demo => "demo",
-        }
-    }
-}
-
-/// Guidance authority of trainee trials.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, JsonSchema)]
-#[serde(rename_all = "snake_case")]
-pub enum GuidanceChoice {
-    /// No guidance torque.
-    Off,
-    /// Full, constant authority.
-    #[default]
-    Fixed,
-    /// Performance-based fading.
-    Fading,
-}
-
-impl GuidanceChoice {
-    /// Lower-case name for tables.
-    pub fn name(self) -> &'static str {
-        match self {
-            Self::Off => "off",
-            Self::Fixed => "fixed",
-            Self::Fading => "fading",
-        }
-    }
-}
-
-/// The guidance of a trial: autopilot always gets full authority, a demo
-/// none, a trainee what was chosen.
-pub fn guidance_for(mode: TrialMode, choice: GuidanceChoice) -> GuidanceConfig {
-    let mode = match (mode, choice) {
-        (TrialMode::Autopilot, _) | (TrialMode::Trainee, GuidanceChoice::Fixed) => {
-            AuthorityMode::Fixed { authority: 1.0 }
-        }
-        (TrialMode::Demo, _) | (TrialMode::Trainee, GuidanceChoice::Off) => AuthorityMode::Off,
-        (TrialMode::Trainee, GuidanceChoice::Fading) => {
-            AuthorityMode::Fading(FadingParams::default())
-        }
+impl StopRule {
+    /// An automated trial: to the finish or [`MAX_TRIAL_S`].
+    pub const TRIAL: Self = Self {
+        max_ticks: (MAX_TRIAL_S as u64) * TICK_HZ as u64,
+        max_off_road_ticks: None,
+        stop_unclean: false,
     };
-    GuidanceConfig {
-        mode,
-        ..GuidanceConfig::default()
+}
+
+/// Why a trial stopped.
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema, thiserror::Error,
+)]
+#[serde(rename_all = "snake_case")]
+pub enum StopReason {
+    /// It crossed the finish line.
+    #[error("crossed the finish line")]
+    Finished,
+    /// It ran out of time.
+    #[error("did not finish within the time limit")]
+    TimeLimit,
+    /// It was off the road too long.
+    #[error("was off the road too long")]
+    OffRoadLimit,
+    /// (Clean runs only) it touched a cone or entered a set.
+    #[error("hit a cone or entered a cone set")]
+    ConeHit,
+    /// (Clean runs only) it left the road.
+    #[error("left the road")]
+    OffRoad,
+}
+
+/// Where a trial's ticks go as they are made (a recorder, or nowhere).
+pub trait TickSink: Send {
+    /// What can go wrong.
+    type Error: Send;
+    /// One tick.
+    fn tick(&mut self, tick: &TickRecord) -> Result<(), Self::Error>;
+}
+
+/// Ticks go nowhere (they are still kept in [`Ran::ticks`]).
+impl TickSink for () {
+    type Error = Infallible;
+    fn tick(&mut self, _: &TickRecord) -> Result<(), Infallible> {
+        Ok(())
     }
 }
 
-/// The speed of each trial.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
-#[serde(tag = "kind", rename_all = "snake_case")]
-pub enum SpeedSpec {
-    /// A smooth random profile in 15–60 km/h, drawn from the trial's seed.
-    Random,
-    /// One speed, km/h.
-    Constant {
-        /// Speed, km/h.
-        kmh: f64,
-    },
-    /// An explicit profile.
-    Profile {
-        /// The profile.
-        profile: SpeedProfile,
-    },
+/// One trial to run.
+#[derive(Debug)]
+pub struct Job<S> {
+    /// At the start line.
+    pub session: Session,
+    /// When to stop.
+    pub stop: StopRule,
+    /// Where its ticks go.
+    pub sink: S,
 }
 
-impl SpeedSpec {
-    /// The profile of a trial whose randomness comes from `rng`.
-    pub fn profile(&self, rng: &mut ChaCha8Rng) -> Result<SpeedProfile, SpeedProfileError> {
-        let p = match self {
-            SpeedSpec::Random => {
-                return Ok(SpeedProfile::random(
-                    &RandomProfileSpec::default(),
-                    MAX_TRIAL_S,
-                    rng,
-                ));
+/// A finished trial.
+#[derive(Debug)]
+pub struct Ran<S> {
+    /// The session as it ended.
+    pub session: Session,
+    /// Every tick.
+    pub ticks: Vec<TickRecord>,
+    /// Why it stopped.
+    pub reason: StopReason,
+    /// Its metrics.
+    pub metrics: TrialMetrics,
+    /// The summary record, with the metrics.
+    pub summary: SummaryRecord,
+    /// The sink, to finish.
+    pub sink: S,
+}
+
+/// What to do with a finished trial's slot.
+#[derive(Debug)]
+pub enum Next<R, S> {
+    /// The trial's result.
+    Done(R),
+    /// Run this job in its place (a rejected draw redrawn).
+    Again(Box<Job<S>>),
+}
+
+/// The summary with the trial metrics added to its `metrics` map (the
+/// numeric ones, by field name), as every finished recording carries them.
+pub fn with_metrics(mut summary: SummaryRecord, metrics: &TrialMetrics) -> SummaryRecord {
+    if let Ok(serde_json::Value::Object(m)) = serde_json::to_value(metrics) {
+        for (k, v) in m {
+            if let Some(x) = v.as_f64() {
+                summary.metrics.insert(k, x);
             }
-            SpeedSpec::Constant { kmh } => SpeedProfile::Constant {
-                speed_mps: kmh / 3.6,
-            },
-            SpeedSpec::Profile { profile } => profile.clone(),
-        };
-        p.validate()?;
-        Ok(p)
+        }
+    }
+    summary
+}
+
+/// How many threads to use by default: every core.
+pub fn default_threads() -> NonZeroUsize {
+    std::thread::available_parallelism().unwrap_or(NonZeroUsize::MIN)
+}
+
+/// Runs batches of trials.
+#[derive(Debug, Clone, Copy)]
+pub struct Executor {
+    /// Worker threads.
+    pub threads: NonZeroUsize,
+    /// Trials per worker stepped in lockstep (≥ 1).
+    pub lanes: usize,
+}
+
+impl Default for Executor {
+    fn default() -> Self {
+        Self {
+            threads: default_threads(),
+            lanes: DEFAULT_LANES,
+        }
     }
 }
 
-/// Where θd comes from.
-#[derive(Debug, Clone)]
-pub enum ExpertChoice {
-    /// The CNN (shared plan; each trial gets its own runner).
-    Cnn(Arc<CnnModel>),
-    /// A synthetic expert driver.
-    Synthetic(DriverParams),
+struct Lane<S> {
+    index: usize,
+    job: Job<S>,
+    ticks: Vec<TickRecord>,
 }
 
-impl ExpertChoice {
-    /// `cnn` (needs `model`) or a synthetic expert `d1`…`d4`.
-    pub fn by_name(name: &str, model: Option<&Arc<CnnModel>>) -> Option<Self> {
-        match (name, model) {
-            ("cnn", Some(m)) => Some(Self::Cnn(Arc::clone(m))),
-            ("cnn", None) | ("novice", _) => None,
-            _ => styles::by_name(name).map(Self::Synthetic),
+fn stop_before(lane: &Lane<impl Sized>) -> Option<StopReason> {
+    let run = lane.job.session.run();
+    if run.finished() {
+        return Some(StopReason::Finished);
+    }
+    if run.state().time.tick() >= lane.job.stop.max_ticks {
+        return Some(StopReason::TimeLimit);
+    }
+    if lane
+        .job
+        .stop
+        .max_off_road_ticks
+        .is_some_and(|m| run.stats().off_road_ticks >= m)
+    {
+        return Some(StopReason::OffRoadLimit);
+    }
+    None
+}
+
+fn stop_after(lane: &Lane<impl Sized>) -> Option<StopReason> {
+    if !lane.job.stop.stop_unclean {
+        return None;
+    }
+    let stats = lane.job.session.run().stats();
+    if stats.cones_hit > 0 || stats.sets_entered > 0 {
+        Some(StopReason::ConeHit)
+    } else if stats.off_road_ticks > 0 {
+        Some(StopReason::OffRoad)
+    } else {
+        None
+    }
+}
+
+fn ran<S>(lane: Lane<S>, reason: StopReason) -> (usize, Ran<S>) {
+    let Lane { index, job, ticks } = lane;
+    let metrics = trial_metrics(&ticks, job.session.finished());
+    let summary = with_metrics(job.session.summary(), &metrics);
+    (
+        index,
+        Ran {
+            session: job.session,
+            ticks,
+            reason,
+            metrics,
+            summary,
+            sink: job.sink,
+        },
+    )
+}
+
+impl Executor {
+    /// One thread, one lane: trials one after the other.
+    pub fn sequential() -> Self {
+        Self {
+            threads: NonZeroUsize::MIN,
+            lanes: 1,
         }
     }
 
-    /// A fresh expert for one run seeded with `seed`.
-    pub fn expert(&self, seed: u64) -> Result<Box<dyn Expert>, ExpertError> {
-        Ok(match self {
-            Self::Cnn(m) => Box::new(CnnExpert::new(m)?),
-            Self::Synthetic(d) => Box::new(HumanDriver::new(d.clone(), seed)),
-        })
-    }
-}
-
-/// Why a trial could not be built.
-#[derive(Debug, thiserror::Error)]
-pub enum BatchError {
-    /// The speed profile is invalid.
-    #[error("speed: {0}")]
-    Speed(#[from] SpeedProfileError),
-    /// The expert could not start.
-    #[error(transparent)]
-    Expert(#[from] ExpertError),
-    /// The guidance configuration is invalid.
-    #[error(transparent)]
-    Guidance(#[from] GuidanceConfigError),
-}
-
-/// Everything that defines a batch of trials.
-#[derive(Debug, Clone)]
-pub struct TrialPlan {
-    /// Who drives.
-    pub mode: TrialMode,
-    /// The course.
-    pub course: Course,
-    /// Speed of each trial.
-    pub speed: SpeedSpec,
-    /// θd source.
-    pub expert: ExpertChoice,
-    /// The simulated driver of trainee and demo trials.
-    pub driver: DriverParams,
-    /// Guidance of trainee trials.
-    pub guidance: GuidanceChoice,
-    /// The batch's seed.
-    pub seed: u64,
-}
-
-impl TrialPlan {
-    /// The seed of trial `trial`.
-    pub fn trial_seed(&self, trial: usize) -> u64 {
-        mix_seed(self.seed, trial as u64)
-    }
-
-    /// The session of trial `trial`, at the start line.
-    pub fn session(&self, trial: usize) -> Result<Session, BatchError> {
-        let seed = self.trial_seed(trial);
-        let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let profile = self.speed.profile(&mut rng)?;
-        let expert = self.expert.expert(seed)?;
-        let parts = TrialParts {
-            mode: self.mode,
-            course: &self.course,
-            plant: &PlantParams::default(),
-            driver: &self.driver,
-            guidance: self.guidance,
-        };
-        Ok(parts.session(profile, expert, seed)?)
-    }
-}
-
-/// What the trials of a plan share beyond their seed, speed and expert
-/// (this module's [`TrialPlan`] and the report's `session::plan`).
-#[derive(Debug, Clone, Copy)]
-pub struct TrialParts<'a> {
-    /// Who drives.
-    pub mode: TrialMode,
-    /// The course.
-    pub course: &'a Course,
-    /// Physics.
-    pub plant: &'a PlantParams,
-    /// The simulated driver of trainee and demo trials.
-    pub driver: &'a DriverParams,
-    /// Guidance of trainee trials.
-    pub guidance: GuidanceChoice,
-}
-
-impl TrialParts<'_> {
-    /// The session of the trial with this seed, at the start line.
-    pub fn session(
+    /// Run trials `0..n`: `open(i)` makes trial i's job, `close(i, ran)`
+    /// turns the finished trial into its result (or a job to run in its
+    /// place). Results come back in index order. The first error stops
+    /// the batch (trials not yet opened are not run) and is returned.
+    pub fn run<S, R, E>(
         &self,
-        profile: SpeedProfile,
-        expert: Box<dyn Expert>,
-        seed: u64,
-    ) -> Result<Session, GuidanceConfigError> {
-        let pilot = match self.mode {
-            TrialMode::Autopilot => Pilot::HandsOff,
-            // The driver's own noise is decorrelated from a synthetic expert's.
-            TrialMode::Trainee | TrialMode::Demo => {
-                Pilot::Simulated(Box::new(HumanDriver::new(self.driver.clone(), seed ^ 1)))
+        n: usize,
+        open: &(dyn Fn(usize) -> Result<Job<S>, E> + Sync),
+        close: &(dyn Fn(usize, Ran<S>) -> Result<Next<R, S>, E> + Sync),
+    ) -> Result<Vec<R>, E>
+    where
+        S: TickSink,
+        E: From<S::Error> + Send,
+        R: Send,
+    {
+        let next = AtomicUsize::new(0);
+        let failed = AtomicBool::new(false);
+        let results: Mutex<Vec<(usize, R)>> = Mutex::new(Vec::with_capacity(n));
+        let first_error: Mutex<Option<E>> = Mutex::new(None);
+        let lanes = self.lanes.max(1);
+        let worker = || {
+            if let Err(e) = self.work(n, lanes, &next, &failed, open, close, &results) {
+                failed.store(true, Ordering::Release);
+                if let Ok(mut slot) = first_error.lock() {
+                    slot.get_or_insert(e);
+                }
             }
         };
-        let setup = SessionSetup {
-            mode: self.mode.name().to_owned(),
-            course: self.course.clone(),
-            plant: self.plant.clone(),
-            guidance: guidance_for(self.mode, self.guidance),
-            speed: SpeedControl::Profile { profile },
-            seed,
-        };
-        Session::new(setup, expert, pilot)
+        let workers = self.threads.get().min(n.max(1));
+        std::thread::scope(|s| {
+            for _ in 1..workers {
+                s.spawn(worker);
+            }
+            worker();
+        });
+        if let Some(e) = first_error.into_inner().ok().flatten() {
+            return Err(e);
+        }
+        let mut all = results.into_inner().unwrap_or_else(|p| p.into_inner());
+        all.sort_by_key(|(i, _)| *i);
+        Ok(all.into_iter().map(|(_, r)| r).collect())
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn work<S, R, E>(
+        &self,
+        n: usize,
+        lanes: usize,
+        next: &AtomicUsize,
+        failed: &AtomicBool,
+        open: &(dyn Fn(usize) -> Result<Job<S>, E> + Sync),
+        close: &(dyn Fn(usize, Ran<S>) -> Result<Next<R, S>, E> + Sync),
+        results: &Mutex<Vec<(usize, R)>>,
+    ) -> Result<(), E>
+    where
+        S: TickSink,
+        E: From<S::Error>,
+    {
+        let mut active: Vec<Lane<S>> = Vec::with_capacity(lanes);
+        let mut batcher: Option<CnnBatcher> = None;
+        let mut matrices: Vec<FeatureMatrix> = Vec::with_capacity(lanes);
+        let mut asking: Vec<usize> = Vec::with_capacity(lanes);
+        let mut answers = Vec::with_capacity(lanes);
+        let mut done: Vec<(usize, StopReason)> = Vec::new();
+        loop {
+            if failed.load(Ordering::Acquire) {
+                return Ok(());
+            }
+            while active.len() < lanes {
+                let index = next.fetch_add(1, Ordering::Relaxed);
+                if index >= n {
+                    break;
+                }
+                active.push(Lane {
+                    index,
+                    job: open(index)?,
+                    ticks: Vec::with_capacity(1024),
+                });
+            }
+            if active.is_empty() {
+                return Ok(());
+            }
+            // Lanes that are over before this tick.
+            done.clear();
+            for (k, lane) in active.iter().enumerate() {
+                if let Some(r) = stop_before(lane) {
+                    done.push((k, r));
+                }
+            }
+            if done.is_empty() {
+                // First halves, then one CNN call for every lane that asks.
+                matrices.clear();
+                asking.clear();
+                for (k, lane) in active.iter_mut().enumerate() {
+                    if let Some(m) = lane.job.session.begin_tick() {
+                        if batcher.is_none()
+                            && let ExpertSlot::Cnn(r) = lane.job.session.expert_slot()
+                        {
+                            batcher = Some(r.model().batcher());
+                        }
+                        matrices.push(m);
+                        asking.push(k);
+                    }
+                }
+                answers.clear();
+                if let Some(b) = batcher.as_mut().filter(|_| !matrices.is_empty()) {
+                    b.infer(&matrices, &mut answers);
+                }
+                let mut answer = answers.drain(..);
+                let mut asked = asking.iter().peekable();
+                for (k, lane) in active.iter_mut().enumerate() {
+                    let cnn = if asked.peek() == Some(&&k) {
+                        asked.next();
+                        answer.next()
+                    } else {
+                        None
+                    };
+                    let tick = lane.job.session.end_tick(cnn);
+                    lane.job.sink.tick(&tick)?;
+                    lane.ticks.push(tick);
+                    if let Some(r) = stop_after(lane) {
+                        done.push((k, r));
+                    }
+                }
+            }
+            // Close finished lanes, last first so indices stay valid.
+            done.sort_unstable_by_key(|(k, _)| std::cmp::Reverse(*k));
+            for &(k, reason) in &done {
+                let lane = active.swap_remove(k);
+                let (index, ran) = ran(lane, reason);
+                match close(index, ran)? {
+                    Next::Done(r) => {
+                        if let Ok(mut all) = results.lock() {
+                            all.push((index, r));
+                        }
+                    }
+                    Next::Again(job) => active.push(Lane {
+                        index,
+                        job: *job,
+                        ticks: Vec::with_capacity(1024),
+                    }),
+                }
+            }
+        }
     }
 }
 
@@ -305,5 +430,163 @@ impl BatchSummary {
             mean_rms_error_vs_expert_deg: avg(|m| m.rms_error_vs_expert_deg),
             total_cones_hit: trials.iter().map(|m| m.cones_hit).sum(),
         }
+    }
+}
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use std::sync::Arc;
+
+    use super::*;
+    use crate::expert::cnn::CnnModel;
+    use crate::session::spec::{ExpertChoice, Mode, SessionSpec, TrialPlan};
+    use crate::sim::course::Course;
+
+    fn plan(expert: ExpertChoice) -> TrialPlan {
+        let course = Course::default_slalom().unwrap_or_else(|e| panic!("{e}"));
+        TrialPlan {
+            spec: SessionSpec::new(Mode::Autopilot, course, expert, 0),
+            seed: 9,
+        }
+    }
+
+    fn metrics_of(
+        exec: Executor,
+        plan: &TrialPlan,
+        cnn: Option<&Arc<CnnModel>>,
+        n: usize,
+    ) -> Vec<TrialMetrics> {
+        let open = |i: usize| -> Result<Job<()>, Fail> {
+            Ok(Job {
+                session: plan.trial(i).build(cnn).map_err(|e| Fail(e.to_string()))?,
+                stop: StopRule::TRIAL,
+                sink: (),
+            })
+        };
+        let close = |_: usize, r: Ran<()>| -> Result<Next<TrialMetrics, ()>, Fail> {
+            Ok(Next::Done(r.metrics))
+        };
+        exec.run(n, &open, &close)
+            .unwrap_or_else(|e| panic!("{e:?}"))
+    }
+
+    /// A test's error: words.
+    #[derive(Debug, PartialEq)]
+    struct Fail(String);
+
+    impl From<Infallible> for Fail {
+        fn from(never: Infallible) -> Self {
+            match never {}
+        }
+    }
+
+    impl From<String> for Fail {
+        fn from(s: String) -> Self {
+            Fail(s)
+        }
+    }
+
+    /// Threads and lanes change how trials are scheduled, never what they
+    /// do: a batched CNN answer is the answer of a batch of one.
+    #[test]
+    fn results_do_not_depend_on_threads_or_lanes() {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../models/expert.onnx");
+        let model = CnnModel::load(path).unwrap_or_else(|e| panic!("{e}"));
+        for expert in [ExpertChoice::D2, ExpertChoice::Cnn] {
+            let p = plan(expert);
+            let one = metrics_of(Executor::sequential(), &p, Some(&model), 5);
+            let many = metrics_of(
+                Executor {
+                    threads: NonZeroUsize::new(2).unwrap_or(NonZeroUsize::MIN),
+                    lanes: 3,
+                },
+                &p,
+                Some(&model),
+                5,
+            );
+            assert_eq!(one, many, "{expert:?}");
+            assert_eq!(one.len(), 5);
+        }
+    }
+
+    #[test]
+    fn a_redraw_takes_the_slot_and_errors_stop_the_batch() {
+        let p = plan(ExpertChoice::D1);
+        let open = |i: usize| -> Result<Job<()>, Fail> {
+            if i == 3 {
+                return Err(Fail("trial 3 refused".into()));
+            }
+            Ok(Job {
+                session: p.trial(i).build(None).map_err(|e| Fail(e.to_string()))?,
+                stop: StopRule {
+                    max_ticks: 10,
+                    ..StopRule::TRIAL
+                },
+                sink: (),
+            })
+        };
+        let redraws = AtomicUsize::new(0);
+        let close = |i: usize, r: Ran<()>| -> Result<Next<(usize, u64), ()>, Fail> {
+            assert_eq!(r.reason, StopReason::TimeLimit);
+            if i == 1 && redraws.fetch_add(1, Ordering::Relaxed) == 0 {
+                return Ok(Next::Again(Box::new(Job {
+                    session: p.trial(100).build(None).map_err(|e| Fail(e.to_string()))?,
+                    stop: StopRule {
+                        max_ticks: 20,
+                        ..StopRule::TRIAL
+                    },
+                    sink: (),
+                })));
+            }
+            Ok(Next::Done((i, r.summary.ticks)))
+        };
+        let ok = Executor::sequential()
+            .run(3, &open, &close)
+            .unwrap_or_else(|e| panic!("{e:?}"));
+        assert_eq!(ok, vec![(0, 10), (1, 20), (2, 10)]);
+        let err = Executor::sequential().run(5, &open, &close);
+        assert_eq!(err.err(), Some(Fail("trial 3 refused".into())));
+    }
+
+    /// Hand-made metrics of one trial.
+    pub(crate) fn metrics(
+        completed: bool,
+        cones_hit: u32,
+        peak_deg: f64,
+        reversals: f64,
+    ) -> TrialMetrics {
+        TrialMetrics {
+            completed,
+            cones_hit,
+            sets_entered: 0,
+            duration_s: 20.0,
+            speed_min_kmh: 15.0,
+            speed_max_kmh: 60.0,
+            peak_wheel_angle_deg: peak_deg,
+            rms_steering_rate_degps: 10.0,
+            reversal_rate_per_min: reversals,
+            peak_lateral_accel_mps2: 3.0,
+            peak_lateral_jerk_mps3: 5.0,
+            rms_error_vs_expert_deg: 1.0,
+            mean_authority: 1.0,
+        }
+    }
+
+    #[test]
+    fn summary_counts_clean_trials_and_averages() {
+        let dirty = metrics(true, 2, 10.0, 6.0);
+        let clean = metrics(true, 0, 30.0, 12.0);
+        let unfinished = metrics(false, 0, 20.0, 9.0);
+        let s = BatchSummary::of(&[&dirty, &clean, &unfinished]);
+        assert_eq!((s.completed, s.cone_free, s.total_cones_hit), (2, 1, 2));
+        assert!((s.success_rate - 1.0 / 3.0).abs() < 1e-12);
+        assert!((s.mean_peak_wheel_angle_deg - 20.0).abs() < 1e-12);
+        assert!((s.mean_reversal_rate_per_min - 9.0).abs() < 1e-12);
+        let entered = TrialMetrics {
+            sets_entered: 1,
+            ..metrics(true, 0, 5.0, 1.0)
+        };
+        assert!(!is_clean(&entered) && is_clean(&clean));
+        assert_eq!(BatchSummary::of::<&TrialMetrics>(&[]).success_rate, 0.0);
     }
 }

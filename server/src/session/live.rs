@@ -1,22 +1,34 @@
 //! A session: a run on a course with an expert, guidance and a pilot —
-//! whoever holds the wheel (nobody, a person through the API, or a
-//! simulated driver). [`Session::step`] advances one control tick and
-//! returns its record; it is pure (no clock, no I/O), so the server's
-//! real-time loop, headless automated runs and tests all drive the same
-//! code.
+//! whoever holds the wheel (nobody, a person through [`Session::set_input`],
+//! or a simulated driver). Built only by [`super::spec::SessionSpec::build`].
+//!
+//! [`Session::step`] advances one control tick and returns its record. It
+//! is pure (no clock, no I/O), so the live machine, the batch executor and
+//! tests all drive the same code. A tick has two halves so that a batch
+//! executor can run the CNN for many sessions at once:
+//! [`Session::begin_tick`] observes and hands back the CNN's input, and
+//! [`Session::end_tick`] takes the CNN's answer and steps the physics.
+//! `step` is the two with the session's own inference in between.
 
 use serde::{Deserialize, Serialize};
 
-use super::messages::{Event, InputMsg, MetaRecord, RECORDING_FORMAT, SummaryRecord, TickRecord};
+use super::messages::{
+    Event, InputMsg, MetaRecord, RECORDING_FORMAT, SummaryRecord, TICK_RECORD_VERSION, TickRecord,
+};
 use super::run::Run;
-use crate::expert::driver::HumanDriver;
-use crate::expert::{Expert, Observation};
-use crate::guidance::{Guidance, GuidanceConfig, GuidanceConfigError};
-use crate::sim::course::Course;
-use crate::sim::plant::{Controls, PlantParams};
+use super::spec::{ExpertSlot, LabelSlot, SessionSpec, SimulatedDriver};
+use crate::expert::features::{FeatureMatrix, Features, feature_matrix};
+use crate::expert::{Expert, ExpertError, Observation};
+use crate::guidance::Guidance;
+use crate::sim::plant::{Controls, PlantState};
 use crate::sim::speed_profile::SpeedProfile;
+use crate::sim::time::TICK_DT_S;
 use crate::sim::vehicle::Longitudinal;
 use crate::sim::wheel::Hand;
+
+/// Largest |hand angle| a driver's input may hold, rad (the wheel's lock,
+/// 450°, plus margin).
+pub const MAX_HAND_ANGLE_RAD: f64 = 2.0 * std::f64::consts::TAU;
 
 /// Who holds the wheel.
 #[derive(Debug, Clone)]
@@ -26,10 +38,10 @@ pub enum Pilot {
     /// A person, through [`Session::set_input`].
     External,
     /// A simulated driver (expert demo or simulated novice).
-    Simulated(Box<HumanDriver>),
+    Simulated(Box<SimulatedDriver>),
 }
 
-/// How the car's speed is set.
+/// How the car's speed is set, resolved from the spec's speed.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case")]
 pub enum SpeedControl {
@@ -45,117 +57,186 @@ pub enum SpeedControl {
     },
 }
 
-/// The driver's latest input from outside (sanitised on entry).
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct DriverInput {
-    /// Where the hand holds the wheel, rad; `None` = hands off.
-    pub hand_angle_rad: Option<f64>,
-    /// Throttle in [0, 1].
-    pub throttle: f64,
-    /// Brake in [0, 1].
-    pub brake: f64,
+impl SpeedControl {
+    fn initial_speed_mps(&self) -> f64 {
+        match self {
+            SpeedControl::Profile { profile } => profile.initial_speed_mps(),
+            SpeedControl::Pedals { initial_speed_mps } => *initial_speed_mps,
+        }
+    }
 }
 
-/// Everything a session is made from (recorded in its meta record).
-#[derive(Debug, Clone)]
-pub struct SessionSetup {
-    /// "trainee", "autopilot", "demo".
-    pub mode: String,
-    /// The course.
-    pub course: Course,
-    /// Physics.
-    pub plant: PlantParams,
-    /// Guidance.
-    pub guidance: GuidanceConfig,
-    /// Speed.
-    pub speed: SpeedControl,
-    /// Seed of the run's randomness (recorded).
-    pub seed: u64,
+/// A person's input, checked once where it enters ([`DriverInput::new`]);
+/// everything downstream trusts it.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct DriverInput {
+    hand_angle_rad: Option<f64>,
+    throttle: f64,
+    brake: f64,
+}
+
+/// Why an input was refused.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum InputError {
+    /// The hand angle is not finite or beyond the lock.
+    #[error("hand_angle_rad must be finite and within ±{MAX_HAND_ANGLE_RAD:.3}, got {0}")]
+    HandAngle(f64),
+    /// A pedal is outside [0, 1].
+    #[error("{0} must be in [0, 1], got {1}")]
+    Pedal(&'static str, f64),
+}
+
+impl DriverInput {
+    /// Hands off, pedals released.
+    pub const RELEASED: Self = Self {
+        hand_angle_rad: None,
+        throttle: 0.0,
+        brake: 0.0,
+    };
+
+    /// A checked input: a finite hand angle within ±[`MAX_HAND_ANGLE_RAD`]
+    /// (`None` = hands off), pedals in [0, 1].
+    pub fn new(hand_angle_rad: Option<f64>, throttle: f64, brake: f64) -> Result<Self, InputError> {
+        if let Some(a) = hand_angle_rad
+            && !(a.is_finite() && a.abs() <= MAX_HAND_ANGLE_RAD)
+        {
+            return Err(InputError::HandAngle(a));
+        }
+        let pedal = |name, v: f64| {
+            if (0.0..=1.0).contains(&v) {
+                Ok(v)
+            } else {
+                Err(InputError::Pedal(name, v))
+            }
+        };
+        Ok(Self {
+            hand_angle_rad,
+            throttle: pedal("throttle", throttle)?,
+            brake: pedal("brake", brake)?,
+        })
+    }
+
+    /// Where the hand holds the wheel, rad; `None` = hands off.
+    pub fn hand_angle_rad(&self) -> Option<f64> {
+        self.hand_angle_rad
+    }
+
+    /// Throttle in [0, 1].
+    pub fn throttle(&self) -> f64 {
+        self.throttle
+    }
+
+    /// Brake in [0, 1].
+    pub fn brake(&self) -> f64 {
+        self.brake
+    }
+}
+
+/// What the lifecycle imposes on the pedals, whatever the driver's input.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub enum Hold {
+    /// The driver's input (or the speed profile) as it is.
+    #[default]
+    Free,
+    /// Pedals released, the hand where it was (input went stale).
+    Coast,
+    /// Full brake, whatever the speed control says (a pause stopping the car).
+    Brake,
+}
+
+/// The half-done tick between [`Session::begin_tick`] and [`Session::end_tick`].
+#[derive(Debug, Clone, Copy)]
+struct Pending {
+    state: PlantState,
+    features: Features,
 }
 
 /// One session.
 pub struct Session {
-    setup: SessionSetup,
+    spec: SessionSpec,
+    speed: SpeedControl,
     run: Run,
-    expert: Box<dyn Expert>,
+    expert: ExpertSlot,
     guidance: Guidance,
     pilot: Pilot,
+    label: LabelSlot,
     input: DriverInput,
+    hold: Hold,
     expert_failures: u64,
-    /// Brakes fully whatever the speed control says (a paused session
-    /// stopping the car); set by the server's watchdog.
-    braking: bool,
+    pending: Option<Pending>,
 }
 
 impl std::fmt::Debug for Session {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Session")
-            .field("mode", &self.setup.mode)
-            .field("expert", &self.expert.name())
-            .finish()
-    }
-}
-
-fn unit(v: f64) -> f64 {
-    if v.is_finite() {
-        v.clamp(0.0, 1.0)
-    } else {
-        0.0
+            .field("mode", &self.spec.mode)
+            .field("expert", &self.expert_name())
+            .finish_non_exhaustive()
     }
 }
 
 impl Session {
-    /// A session at the course's start.
-    pub fn new(
-        setup: SessionSetup,
-        expert: Box<dyn Expert>,
+    /// Put the parts together (only [`SessionSpec::build`] calls this).
+    pub(super) fn assemble(
+        spec: SessionSpec,
+        speed: SpeedControl,
+        guidance: Guidance,
+        expert: ExpertSlot,
         pilot: Pilot,
-    ) -> Result<Self, GuidanceConfigError> {
-        let guidance = Guidance::new(setup.guidance.clone(), &setup.plant)?;
-        let initial = match &setup.speed {
-            SpeedControl::Profile { profile } => profile.initial_speed_mps(),
-            SpeedControl::Pedals { initial_speed_mps } => *initial_speed_mps,
-        };
-        let run = Run::new(setup.course.clone(), setup.plant.clone(), initial);
-        Ok(Self {
-            setup,
+        label: LabelSlot,
+    ) -> Self {
+        let run = Run::new(
+            spec.course.clone(),
+            spec.plant.clone(),
+            speed.initial_speed_mps(),
+        );
+        Self {
+            spec,
+            speed,
             run,
             expert,
             guidance,
             pilot,
-            input: DriverInput::default(),
+            label,
+            input: DriverInput::RELEASED,
+            hold: Hold::Free,
             expert_failures: 0,
-            braking: false,
-        })
+            pending: None,
+        }
     }
 
     /// Back to the start line: run, guidance, expert and simulated driver
-    /// forgotten; the setup is kept.
+    /// forgotten; the spec is kept.
     pub fn restart(&mut self) {
-        let initial = match &self.setup.speed {
-            SpeedControl::Profile { profile } => profile.initial_speed_mps(),
-            SpeedControl::Pedals { initial_speed_mps } => *initial_speed_mps,
-        };
-        self.run = Run::new(self.setup.course.clone(), self.setup.plant.clone(), initial);
+        self.run = Run::new(
+            self.spec.course.clone(),
+            self.spec.plant.clone(),
+            self.speed.initial_speed_mps(),
+        );
         self.guidance.reset();
-        self.expert.reset();
-        if let Pilot::Simulated(driver) = &mut self.pilot {
-            Expert::reset(driver.as_mut());
+        if let ExpertSlot::Synthetic(d) = &mut self.expert {
+            Expert::reset(d.as_mut());
         }
-        self.input = DriverInput::default();
+        if let Pilot::Simulated(s) = &mut self.pilot {
+            Expert::reset(&mut s.driver);
+        }
+        if let LabelSlot::Passenger(d, _) = &mut self.label {
+            Expert::reset(d.as_mut());
+        }
+        self.input = DriverInput::RELEASED;
+        self.hold = Hold::Free;
         self.expert_failures = 0;
-        self.braking = false;
+        self.pending = None;
     }
 
-    /// Brake fully (and ignore the throttle and any speed profile) until
-    /// called with `false`: how a paused session brings the car to a stop.
-    pub fn set_braking(&mut self, braking: bool) {
-        self.braking = braking;
+    /// The spec this session was built from.
+    pub fn spec(&self) -> &SessionSpec {
+        &self.spec
     }
 
-    /// The setup this session was made from.
-    pub fn setup(&self) -> &SessionSetup {
-        &self.setup
+    /// The speed control in force.
+    pub fn speed(&self) -> &SpeedControl {
+        &self.speed
     }
 
     /// The run underneath (state, course, statistics).
@@ -168,7 +249,7 @@ impl Session {
         &self.guidance
     }
 
-    /// Mutable guidance, for the watchdog (`stale`/`resume`) and mode changes.
+    /// Mutable guidance, for the watchdog (`stale`/`resume`).
     pub fn guidance_mut(&mut self) -> &mut Guidance {
         &mut self.guidance
     }
@@ -178,14 +259,38 @@ impl Session {
         self.expert_failures
     }
 
-    /// Replace the external driver's input; non-finite values count as
-    /// "hands off" / "pedal released".
+    /// The person's latest input (the one copy).
+    pub fn input(&self) -> DriverInput {
+        self.input
+    }
+
+    /// Replace the person's input.
     pub fn set_input(&mut self, input: DriverInput) {
-        self.input = DriverInput {
-            hand_angle_rad: input.hand_angle_rad.filter(|a| a.is_finite()),
-            throttle: unit(input.throttle),
-            brake: unit(input.brake),
-        };
+        self.input = input;
+    }
+
+    /// What the lifecycle imposes on the pedals.
+    pub fn hold(&self) -> Hold {
+        self.hold
+    }
+
+    /// Impose (or lift, with [`Hold::Free`]) a hold on the pedals.
+    pub fn set_hold(&mut self, hold: Hold) {
+        self.hold = hold;
+    }
+
+    /// The expert (the batch executor asks it for the CNN's model).
+    pub fn expert_slot(&self) -> &ExpertSlot {
+        &self.expert
+    }
+
+    /// The expert's name as recorded.
+    pub fn expert_name(&self) -> String {
+        match &self.expert {
+            ExpertSlot::None => "none".to_owned(),
+            ExpertSlot::Cnn(_) => "cnn".to_owned(),
+            ExpertSlot::Synthetic(d) => d.name(),
+        }
     }
 
     /// The first record of the recording.
@@ -193,37 +298,71 @@ impl Session {
         let pilot = match &self.pilot {
             Pilot::HandsOff => serde_json::json!({ "kind": "hands_off" }),
             Pilot::External => serde_json::json!({ "kind": "external" }),
-            Pilot::Simulated(d) => serde_json::json!({ "kind": "simulated", "driver": d.params() }),
+            Pilot::Simulated(d) => {
+                serde_json::json!({ "kind": "simulated", "driver": d.driver.params() })
+            }
         };
         MetaRecord {
             format: RECORDING_FORMAT.to_owned(),
-            mode: self.setup.mode.clone(),
-            course: self.setup.course.clone(),
-            plant: self.setup.plant.clone(),
-            seed: self.setup.seed,
+            mode: self.spec.mode.name().to_owned(),
+            course: self.spec.course.clone(),
+            plant: self.spec.plant.clone(),
+            seed: self.spec.seed,
             parameters: serde_json::json!({
-                "expert": self.expert.name(),
-                "guidance": self.setup.guidance,
-                "speed": self.setup.speed,
+                "expert": self.expert_name(),
+                "guidance": self.guidance.config(),
+                "speed": self.speed,
                 "pilot": pilot,
+                "label": self.spec.label,
                 "stale_time_bound_s": self.guidance.stale_time_bound_s(),
             }),
         }
     }
 
-    /// Advance one control tick.
-    pub fn step(&mut self) -> TickRecord {
+    /// First half of a tick: observe the state. Returns the CNN's input
+    /// matrix when this session's expert is the CNN, for the caller to
+    /// infer (batched or not) and pass to [`Session::end_tick`].
+    pub fn begin_tick(&mut self) -> Option<FeatureMatrix> {
         let state = *self.run.state();
-        let tick = state.time.tick();
         let features = self.run.observe();
+        self.pending = Some(Pending { state, features });
+        match self.expert {
+            ExpertSlot::Cnn(_) => Some(feature_matrix(&features)),
+            _ => None,
+        }
+    }
+
+    /// Second half of a tick: the expert's angle (`cnn` is the CNN's
+    /// answer to the matrix `begin_tick` returned, ignored otherwise), the
+    /// pilot's hands, guidance and 32 substeps of physics.
+    pub fn end_tick(&mut self, cnn: Option<Result<f64, ExpertError>>) -> TickRecord {
+        let Pending { state, features } = match self.pending.take() {
+            Some(p) => p,
+            None => {
+                let state = *self.run.state();
+                let features = self.run.observe();
+                Pending { state, features }
+            }
+        };
+        let tick = state.time.tick();
         let obs = Observation {
             course: self.run.course(),
             params: self.run.params(),
             state: &state,
             features: &features,
         };
-        let expert_angle = match self.expert.desired_wheel_angle_rad(&obs) {
-            Ok(angle) => Some(angle),
+        let expert_angle = match &mut self.expert {
+            ExpertSlot::None => Ok(None),
+            ExpertSlot::Cnn(runner) => match cnn {
+                Some(answer) => answer,
+                None => runner.infer(&feature_matrix(&features)),
+            }
+            .map(Some),
+            ExpertSlot::Synthetic(d) => d.desired_wheel_angle_rad(&obs).map(Some),
+        };
+        let expert_failed = expert_angle.is_err();
+        let expert_angle = match expert_angle {
+            Ok(a) => a,
             Err(_) => {
                 self.expert_failures += 1;
                 None
@@ -232,10 +371,32 @@ impl Session {
         let hand = match &mut self.pilot {
             Pilot::HandsOff => None,
             Pilot::External => self.input.hand_angle_rad.map(Hand::holding),
-            Pilot::Simulated(driver) => Some(driver.act(&obs)),
+            Pilot::Simulated(s) => {
+                let mut hand = s.driver.act(&obs);
+                if let Some((noise, rng, true)) = &mut s.disturbance {
+                    hand.target_angle_rad += noise.step(TICK_DT_S, rng);
+                }
+                Some(hand)
+            }
         };
-        let (longitudinal, speed_command) = match &self.setup.speed {
-            _ if self.braking => (
+        let label = match &mut self.label {
+            LabelSlot::Expert => expert_angle,
+            LabelSlot::Driver(kind) => match &self.pilot {
+                Pilot::Simulated(s) => Some(kind.of(&s.driver)),
+                _ => None,
+            },
+            LabelSlot::Passenger(d, kind) => {
+                d.act(&obs);
+                Some(kind.of(d))
+            }
+        };
+        let (throttle, brake) = match self.hold {
+            Hold::Free => (self.input.throttle, self.input.brake),
+            Hold::Coast => (0.0, 0.0),
+            Hold::Brake => (0.0, 1.0),
+        };
+        let (longitudinal, speed_command) = match &self.speed {
+            _ if self.hold == Hold::Brake => (
                 Longitudinal::Pedals {
                     throttle: 0.0,
                     brake: 1.0,
@@ -246,15 +407,9 @@ impl Session {
                 let target = profile.speed_at(state.time.seconds());
                 (Longitudinal::Speed { target_mps: target }, Some(target))
             }
-            SpeedControl::Pedals { .. } => (
-                Longitudinal::Pedals {
-                    throttle: self.input.throttle,
-                    brake: self.input.brake,
-                },
-                None,
-            ),
+            SpeedControl::Pedals { .. } => (Longitudinal::Pedals { throttle, brake }, None),
         };
-        // A failed expert gives no target: the envelope ramps guidance out.
+        // No target (no expert, or a failed one): the envelope ramps guidance out.
         self.guidance
             .set_target(expert_angle.unwrap_or(f64::NAN), tick);
         let controls = Controls { hand, longitudinal };
@@ -262,13 +417,14 @@ impl Session {
         let mut events: Vec<Event> = self
             .run
             .advance(&controls, |_, s| guidance.torque(s, hand.as_ref()));
-        if expert_angle.is_none() {
+        if expert_failed {
             events.push(Event::Watchdog {
                 state: "expert_failed".to_owned(),
             });
         }
-        let (car, wheel) = TickRecord::state_parts(self.run.params(), &state);
+        let (car, wheel) = TickRecord::state_parts(self.run.params(), &state, self.run.state());
         TickRecord {
+            version: TICK_RECORD_VERSION,
             tick,
             time_s: state.time.seconds(),
             car,
@@ -286,10 +442,16 @@ impl Session {
                 speed_command_mps: speed_command,
             },
             features,
-            expert_angle_rad: expert_angle,
+            expert_angle_rad: label,
             authority: self.guidance.authority(),
             events,
         }
+    }
+
+    /// Advance one control tick.
+    pub fn step(&mut self) -> TickRecord {
+        self.begin_tick();
+        self.end_tick(None)
     }
 
     /// The car crossed the finish line.
@@ -306,5 +468,30 @@ impl Session {
         s.metrics
             .insert("expert_failures".into(), self.expert_failures as f64);
         s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn input_is_checked_once_where_it_enters() {
+        assert!(DriverInput::new(Some(0.1), 0.3, 0.0).is_ok());
+        assert!(DriverInput::new(None, 1.0, 1.0).is_ok());
+        assert_eq!(
+            DriverInput::new(Some(f64::NAN), 0.0, 0.0)
+                .err()
+                .map(|e| e.to_string()),
+            Some(format!(
+                "hand_angle_rad must be finite and within ±{MAX_HAND_ANGLE_RAD:.3}, got NaN"
+            ))
+        );
+        assert!(DriverInput::new(Some(13.0), 0.0, 0.0).is_err());
+        assert_eq!(
+            DriverInput::new(None, 1.5, 0.0),
+            Err(InputError::Pedal("throttle", 1.5))
+        );
+        assert!(DriverInput::new(None, 0.0, f64::INFINITY).is_err());
     }
 }

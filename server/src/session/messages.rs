@@ -13,6 +13,17 @@ use crate::sim::plant::{PlantParams, PlantState};
 /// Identifies the recording format; bumped on incompatible changes.
 pub const RECORDING_FORMAT: &str = "drivecoach-recording/1";
 
+/// Version of [`TickRecord`] written now. Version 1 (no `version` field)
+/// held the wheel torques of the *previous* tick's last substep (the state
+/// at the start of the tick); version 2 holds the torques this tick
+/// produced, in its last substep. Readers accept both
+/// ([`normalise_ticks`]).
+pub const TICK_RECORD_VERSION: u32 = 2;
+
+fn version_1() -> u32 {
+    1
+}
+
 /// MCAP topics.
 pub mod topics {
     /// Once, at the start: course, parameters, seed.
@@ -46,18 +57,19 @@ pub struct CarMsg {
     pub road_wheel_angle_rad: f64,
 }
 
-/// The steering wheel at the end of a tick.
+/// The steering wheel: angle and rate at the start of the tick, torques of
+/// the tick's last substep (see [`TICK_RECORD_VERSION`]).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct WheelMsg {
     /// Angle, rad, positive = left.
     pub angle_rad: f64,
     /// Rate, rad/s.
     pub rate_radps: f64,
-    /// Hand torque in the last substep, N·m.
+    /// Hand torque in the tick's last substep, N·m.
     pub hand_torque_nm: f64,
-    /// Guidance (motor) torque in the last substep, N·m.
+    /// Guidance (motor) torque in the tick's last substep, N·m.
     pub guidance_torque_nm: f64,
-    /// Aligning torque felt at the wheel, N·m.
+    /// Aligning torque felt at the wheel in the tick's last substep, N·m.
     pub align_torque_nm: f64,
 }
 
@@ -113,6 +125,9 @@ pub enum Event {
 /// One control tick.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct TickRecord {
+    /// Record version ([`TICK_RECORD_VERSION`]; absent = 1).
+    #[serde(default = "version_1")]
+    pub version: u32,
     /// Tick index since the start of the run.
     pub tick: u64,
     /// Seconds since the start (derived from the substep counter).
@@ -134,8 +149,13 @@ pub struct TickRecord {
 }
 
 impl TickRecord {
-    /// Fill car and wheel from the plant state.
-    pub fn state_parts(params: &PlantParams, s: &PlantState) -> (CarMsg, WheelMsg) {
+    /// Car and wheel of a tick: the state at its start (`s`), the torques
+    /// of its last substep (`after`, the state at its end).
+    pub fn state_parts(
+        params: &PlantParams,
+        s: &PlantState,
+        after: &PlantState,
+    ) -> (CarMsg, WheelMsg) {
         (
             CarMsg {
                 x_m: s.car.x_m,
@@ -150,11 +170,85 @@ impl TickRecord {
             WheelMsg {
                 angle_rad: s.wheel.angle_rad,
                 rate_radps: s.wheel.rate_radps,
-                hand_torque_nm: s.torques.hand_nm,
-                guidance_torque_nm: s.torques.guidance_nm,
-                align_torque_nm: s.torques.align_nm,
+                hand_torque_nm: after.torques.hand_nm,
+                guidance_torque_nm: after.torques.guidance_nm,
+                align_torque_nm: after.torques.align_nm,
             },
         )
+    }
+}
+
+/// Bring ticks of any version to the current one, in place. Version 1
+/// recorded each tick's torques one tick late: tick k's torques are in
+/// tick k+1. They are moved back; the last version-1 tick of a run keeps
+/// its own (the torques of its end were never recorded). A reset (tick
+/// counter back at 0) ends a run.
+pub fn normalise_ticks(ticks: &mut [TickRecord]) {
+    for k in 0..ticks.len() {
+        if ticks[k].version >= TICK_RECORD_VERSION {
+            continue;
+        }
+        let next = ticks
+            .get(k + 1)
+            .filter(|n| n.version < TICK_RECORD_VERSION && n.tick == ticks[k].tick + 1)
+            .map(|n| {
+                (
+                    n.wheel.hand_torque_nm,
+                    n.wheel.guidance_torque_nm,
+                    n.wheel.align_torque_nm,
+                )
+            });
+        if let Some((hand, guidance, align)) = next {
+            let w = &mut ticks[k].wheel;
+            (w.hand_torque_nm, w.guidance_torque_nm, w.align_torque_nm) = (hand, guidance, align);
+        }
+        ticks[k].version = TICK_RECORD_VERSION;
+    }
+}
+
+/// The car's outline, for drawing (the server's own numbers).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct CarDims {
+    /// Body length, m.
+    pub length_m: f64,
+    /// Body width, m.
+    pub width_m: f64,
+    /// Centre of gravity to front axle, m.
+    pub cg_to_front_axle_m: f64,
+    /// Centre of gravity to rear axle, m.
+    pub cg_to_rear_axle_m: f64,
+    /// Front bumper ahead of the front axle, m.
+    pub front_overhang_m: f64,
+}
+
+/// What a client needs to draw a session: the course, every cone where the
+/// server puts it (in the order of the `cone` index of `cone_hit` events),
+/// and the car. Served with the session so that no client re-derives it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct Geometry {
+    /// The course (road, cone sets, gates, finish line).
+    pub course: crate::sim::course::Course,
+    /// Every cone, indexed like hit events.
+    pub cones: Vec<crate::sim::course::Cone>,
+    /// The car.
+    pub car: CarDims,
+}
+
+impl Geometry {
+    /// The geometry of `course` driven with `plant`.
+    pub fn of(course: &crate::sim::course::Course, plant: &PlantParams) -> Self {
+        let v = &plant.vehicle;
+        Self {
+            course: course.clone(),
+            cones: course.cones(),
+            car: CarDims {
+                length_m: v.length_m,
+                width_m: v.width_m,
+                cg_to_front_axle_m: v.cg_to_front_axle_m,
+                cg_to_rear_axle_m: v.cg_to_rear_axle_m,
+                front_overhang_m: v.front_overhang_m,
+            },
+        }
     }
 }
 

@@ -1,16 +1,23 @@
-//! One run: plant + features + expert (+ guidance) + driver input, stepped
-//! tick by tick; its messages and the MCAP recorder.
+//! One session: a spec built into plant + features + expert + guidance +
+//! pilot, stepped tick by tick; the live lifecycle as a sans-io machine;
+//! the one executor of batches of trials; metrics and the messages a
+//! session produces.
 //!
-//! `step` is pure; recording and transport are done by the caller.
+//! - `spec`: [`spec::SessionSpec`] → [`live::Session`], [`spec::TrialPlan`]
+//! - `live`: [`live::Session::step`], pure
+//! - `machine`: the live lifecycle — commands and ticks in, outputs out
+//! - `batch`: the executor of every batch of trials
+//! - `run`, `metrics`, `messages`, `watchdog`
+//!
+//! Nothing here does I/O: recording, transport and scheduling are the
+//! callers' (`recording`, `api`, `cli`). Depends only on `sim`, `expert`
+//! and `guidance`.
 
 pub mod batch;
 pub mod live;
+pub mod machine;
 pub mod messages;
 pub mod metrics;
-pub mod plan;
-pub mod reader;
-pub mod recorder;
-pub mod repair;
 pub mod run;
-pub mod trial;
+pub mod spec;
 pub mod watchdog;

@@ -7,6 +7,7 @@
 pub mod collision;
 pub mod course;
 pub mod plant;
+pub mod seed;
 pub mod speed_profile;
 pub mod time;
 pub mod vehicle;

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use serde::de::DeserializeOwned;
 
-use super::messages::topics;
+use crate::session::messages::{TickRecord, normalise_ticks, topics};
 
 /// Why a recording could not be read.
 #[derive(Debug, thiserror::Error)]
@@ -72,4 +72,12 @@ pub fn read_topic<T: DeserializeOwned>(path: &Path, topic: &str) -> Result<Vec<T
 /// The tick messages of a recording.
 pub fn read_ticks<T: DeserializeOwned>(path: &Path) -> Result<Vec<T>, ReadError> {
     read_topic(path, topics::TICK)
+}
+
+/// The tick records of a recording, of any record version, brought to the
+/// current one ([`normalise_ticks`]).
+pub fn read_tick_records(path: &Path) -> Result<Vec<TickRecord>, ReadError> {
+    let mut ticks: Vec<TickRecord> = read_topic(path, topics::TICK)?;
+    normalise_ticks(&mut ticks);
+    Ok(ticks)
 }

@@ -12,7 +12,8 @@ use std::io::{Seek, Write};
 use schemars::JsonSchema;
 use serde::Serialize;
 
-use super::messages::{Event, MetaRecord, SummaryRecord, TickRecord, topics};
+use crate::session::batch::TickSink;
+use crate::session::messages::{Event, MetaRecord, SummaryRecord, TickRecord, topics};
 use crate::sim::time::{SimTime, TICK_HZ};
 
 /// Ticks between chunk flushes: one second of driving.
@@ -141,7 +142,34 @@ impl<W: Write + Seek> Recorder<W> {
 
     /// One tick; its events also go to the event channel.
     pub fn tick(&mut self, time: SimTime, tick: &TickRecord) -> Result<(), RecordError> {
-        self.put(self.channels.tick, topics::TICK, time, tick)?;
+        self.buffer.clear();
+        serde_json::to_writer(&mut self.buffer, tick).map_err(|source| RecordError::Encode {
+            topic: topics::TICK,
+            source,
+        })?;
+        let json = std::mem::take(&mut self.buffer);
+        let done = self.tick_encoded(time, tick, &json);
+        self.buffer = json;
+        done
+    }
+
+    /// One tick whose JSON the caller has already made (`json` is
+    /// `tick` serialised; a live session encodes each tick once, for the
+    /// socket and the recording alike).
+    pub fn tick_encoded(
+        &mut self,
+        time: SimTime,
+        tick: &TickRecord,
+        json: &[u8],
+    ) -> Result<(), RecordError> {
+        self.sequence = self.sequence.wrapping_add(1);
+        let header = mcap::records::MessageHeader {
+            channel_id: self.channels.tick,
+            sequence: self.sequence,
+            log_time: time.nanos(),
+            publish_time: time.nanos(),
+        };
+        self.writer.write_to_known_channel(&header, json)?;
         for event in &tick.events {
             self.put(self.channels.event, topics::EVENT, time, event)?;
         }
@@ -163,5 +191,13 @@ impl<W: Write + Seek> Recorder<W> {
         self.put(self.channels.summary, topics::SUMMARY, time, summary)?;
         self.writer.finish()?;
         Ok(self.writer.into_inner())
+    }
+}
+
+/// A batch trial's ticks go straight into its recording, at the tick's time.
+impl<W: Write + Seek + Send> TickSink for Recorder<W> {
+    type Error = RecordError;
+    fn tick(&mut self, tick: &TickRecord) -> Result<(), RecordError> {
+        Recorder::tick(self, SimTime::from_ticks(tick.tick), tick)
     }
 }

@@ -9,17 +9,17 @@
 use std::fs::File;
 use std::io::BufWriter;
 use std::path::PathBuf;
-use std::sync::Arc;
 use std::sync::mpsc::{Receiver, SyncSender, TrySendError, sync_channel};
 
 use tokio::sync::oneshot;
 
-use super::metrics::Metrics;
+use prometheus_client::metrics::counter::Counter;
+
+use super::recorder::{RecordError, Recorder};
 use super::store::{SessionId, Store};
+use crate::session::batch::with_metrics;
 use crate::session::messages::{Event, MetaRecord, SummaryRecord, TickRecord};
 use crate::session::metrics::trial_metrics;
-use crate::session::recorder::{RecordError, Recorder};
-use crate::session::trial::with_metrics;
 use crate::sim::time::SimTime;
 
 /// Messages the writer may fall behind by: ten seconds of ticks. More
@@ -29,8 +29,9 @@ pub const WRITER_QUEUE: usize = 300;
 /// What the loop sends.
 #[derive(Debug)]
 pub enum WriterMsg {
-    /// One tick at recording time `time`.
-    Tick(SimTime, Box<TickRecord>),
+    /// One tick at recording time `time`, with its JSON (encoded once by
+    /// the caller, who sent the same bytes to the clients).
+    Tick(SimTime, Box<TickRecord>, String),
     /// An event between ticks.
     Event(SimTime, Event),
     /// The run restarted: metrics start again.
@@ -82,7 +83,8 @@ pub enum WriterError {
 #[derive(Debug)]
 pub struct RecordingWriter {
     tx: Option<SyncSender<WriterMsg>>,
-    metrics: Arc<Metrics>,
+    /// Counts messages dropped because the writer fell behind (data lost).
+    dropped_counter: Counter,
     dropped: u64,
 }
 
@@ -92,7 +94,7 @@ impl RecordingWriter {
         store: &Store,
         id: SessionId,
         meta: &MetaRecord,
-        metrics: Arc<Metrics>,
+        dropped_counter: Counter,
     ) -> Result<Self, WriterError> {
         let path = store.partial_path(id);
         let io = |source| WriterError::Io {
@@ -110,7 +112,7 @@ impl RecordingWriter {
             .map_err(io)?;
         Ok(Self {
             tx: Some(tx),
-            metrics,
+            dropped_counter,
             dropped: 0,
         })
     }
@@ -121,7 +123,7 @@ impl RecordingWriter {
             Ok(()) => {}
             Err(TrySendError::Full(_)) => {
                 self.dropped += 1;
-                self.metrics.recording_dropped.inc();
+                self.dropped_counter.inc();
                 if self.dropped.is_power_of_two() {
                     tracing::error!(
                         dropped = self.dropped,
@@ -138,9 +140,9 @@ impl RecordingWriter {
         }
     }
 
-    /// Record a tick.
-    pub fn tick(&mut self, time: SimTime, tick: TickRecord) {
-        self.send(WriterMsg::Tick(time, Box::new(tick)));
+    /// Record a tick whose JSON is `json`.
+    pub fn tick(&mut self, time: SimTime, tick: TickRecord, json: String) {
+        self.send(WriterMsg::Tick(time, Box::new(tick), json));
     }
 
     /// Record an event outside a tick.
@@ -187,8 +189,8 @@ fn write_loop(
     let mut failed = false;
     while let Ok(msg) = rx.recv() {
         let result = match msg {
-            WriterMsg::Tick(time, tick) => {
-                let r = recorder.tick(time, &tick);
+            WriterMsg::Tick(time, tick, json) => {
+                let r = recorder.tick_encoded(time, &tick, json.as_bytes());
                 ticks.push(*tick);
                 r
             }

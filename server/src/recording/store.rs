@@ -10,8 +10,6 @@ use std::path::{Path, PathBuf};
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
-use super::error::ApiError;
-
 /// Suffix of a finished recording.
 pub const RECORDING_SUFFIX: &str = ".mcap";
 /// Suffix of a recording being written (or cut off by a crash).
@@ -20,6 +18,11 @@ pub const PARTIAL_SUFFIX: &str = ".mcap.partial";
 pub const REPAIRING_SUFFIX: &str = ".mcap.repairing";
 /// The index database's file name.
 pub const INDEX_FILE: &str = "index.sqlite3";
+
+/// A string that is not an id (its first 80 characters).
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("`{0}` is not a valid id")]
+pub struct InvalidId(pub String);
 
 /// The id of a session or run: a v4 UUID, canonical lowercase hyphenated.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -33,10 +36,10 @@ impl SessionId {
 
     /// Parse the canonical form only (36 characters, lowercase, hyphens):
     /// anything else — other UUID spellings included — is refused.
-    pub fn parse(s: &str) -> Result<Self, ApiError> {
+    pub fn parse(s: &str) -> Result<Self, InvalidId> {
         match uuid::Uuid::try_parse(s) {
             Ok(u) if s.len() == 36 && u.hyphenated().to_string() == s => Ok(Self(u)),
-            _ => Err(ApiError::InvalidId(s.chars().take(80).collect())),
+            _ => Err(InvalidId(s.chars().take(80).collect())),
         }
     }
 }

@@ -10,10 +10,10 @@ use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use super::messages::{Event, MetaRecord, SummaryRecord, TickRecord, topics};
-use super::metrics::trial_metrics;
 use super::recorder::{SUMMARY_SCHEMA_NAME, recording_options, schema_bytes};
-use super::trial::with_metrics;
+use crate::session::batch::with_metrics;
+use crate::session::messages::{Event, MetaRecord, SummaryRecord, TickRecord, topics};
+use crate::session::metrics::trial_metrics;
 use crate::sim::collision::{Footprint, off_road};
 use crate::sim::time::SimTime;
 
@@ -272,10 +272,9 @@ mod tests {
     use std::sync::{Arc, Mutex};
 
     use super::*;
-    use crate::expert::styles;
-    use crate::session::batch::{ExpertChoice, GuidanceChoice, SpeedSpec, TrialMode, TrialPlan};
-    use crate::session::reader::read_ticks;
-    use crate::session::recorder::{FLUSH_EVERY_TICKS, Recorder};
+    use crate::recording::reader::read_ticks;
+    use crate::recording::recorder::{FLUSH_EVERY_TICKS, Recorder};
+    use crate::session::spec::{ExpertChoice, Mode, SessionSpec, SpeedSpec, TrialPlan};
     use crate::sim::course::Course;
 
     /// A file whose bytes can be copied while the recorder still holds it:
@@ -308,15 +307,13 @@ mod tests {
     fn crashed_after(ticks: u64) -> Vec<u8> {
         let course = Course::default_slalom().unwrap_or_else(|e| panic!("{e}"));
         let plan = TrialPlan {
-            mode: TrialMode::Autopilot,
-            course,
-            speed: SpeedSpec::Constant { kmh: 40.0 },
-            expert: ExpertChoice::Synthetic(styles::expert(0)),
-            driver: styles::novice(),
-            guidance: GuidanceChoice::Fixed,
+            spec: SessionSpec {
+                speed: SpeedSpec::Constant { kmh: 40.0 },
+                ..SessionSpec::new(Mode::Autopilot, course, ExpertChoice::D1, 0)
+            },
             seed: 4,
         };
-        let mut session = plan.session(0).unwrap_or_else(|e| panic!("{e}"));
+        let mut session = plan.trial(0).build(None).unwrap_or_else(|e| panic!("{e}"));
         let file = Shared::default();
         let mut rec = Recorder::new(file.clone()).unwrap_or_else(|e| panic!("{e}"));
         rec.meta(SimTime::default(), &session.meta())
@@ -348,8 +345,9 @@ mod tests {
         let r = repair(&damaged, &out)?;
         let ticks: Vec<TickRecord> =
             read_ticks(&out).unwrap_or_else(|e| panic!("repaired file unreadable: {e}"));
-        let summary: Vec<SummaryRecord> = crate::session::reader::read_topic(&out, topics::SUMMARY)
-            .unwrap_or_else(|e| panic!("{e}"));
+        let summary: Vec<SummaryRecord> =
+            crate::recording::reader::read_topic(&out, topics::SUMMARY)
+                .unwrap_or_else(|e| panic!("{e}"));
         assert_eq!(summary.len(), 1);
         assert_eq!(summary[0], r.summary);
         Ok((ticks.iter().map(|t| t.tick).collect(), r))

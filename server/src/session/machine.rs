@@ -1,0 +1,693 @@
+//! The live lifecycle of one session as a sans-io state machine: created →
+//! running ⇄ paused → finished | aborted, the driver watchdog's
+//! consequences, control commands, and what each 30 Hz tick produces.
+//!
+//! Commands ([`Command`]) and clock ticks go in, with the time passed by
+//! the caller; [`Output`]s come out: a tick to send and record, an event
+//! to record, a status notice for clients, the end. The machine does no
+//! I/O, no encoding, no metrics and no logging — the server's shell
+//! (`api::live`) does those with what comes out, and tests drive it with
+//! synthetic time. The driver's input and the pedal hold have one owner:
+//! the [`Session`].
+
+use std::time::Duration;
+
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
+
+use super::live::{DriverInput, Hold, Session};
+use super::messages::{Event, SummaryRecord, TickRecord};
+use super::watchdog::{Trip, Watchdog, WatchdogConfig};
+use crate::sim::time::{SimTime, TICK_HZ};
+
+/// A live session ends by itself after this long driving, s: a
+/// forgotten tab must not record forever.
+pub const MAX_LIVE_DRIVE_S: u64 = 30 * 60;
+
+/// Below this speed a braking paused car counts as stopped and the
+/// simulation freezes, m/s.
+pub const STOPPED_SPEED_MPS: f64 = 0.05;
+
+/// Session lifecycle.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum SessionState {
+    /// Waiting for `start`.
+    Created,
+    /// The loop steps at 30 Hz.
+    Running,
+    /// Paused (by the driver, the watchdog or a disconnect).
+    Paused,
+    /// Over, recording finished.
+    Finished,
+    /// Over without finishing (grace period expired, server shut down, crash repaired).
+    Aborted,
+}
+
+impl SessionState {
+    /// The name stored in the index.
+    pub fn name(self) -> &'static str {
+        match self {
+            SessionState::Created => "created",
+            SessionState::Running => "running",
+            SessionState::Paused => "paused",
+            SessionState::Finished => "finished",
+            SessionState::Aborted => "aborted",
+        }
+    }
+
+    /// The state of a stored name.
+    pub fn parse(name: &str) -> Option<Self> {
+        [
+            SessionState::Created,
+            SessionState::Running,
+            SessionState::Paused,
+            SessionState::Finished,
+            SessionState::Aborted,
+        ]
+        .into_iter()
+        .find(|s| s.name() == name)
+    }
+
+    /// Over.
+    pub fn is_over(self) -> bool {
+        matches!(self, SessionState::Finished | SessionState::Aborted)
+    }
+}
+
+/// A driver's control command.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum ControlCommand {
+    /// Start (or resume after a pause).
+    Start,
+    /// Pause: the simulation stops.
+    Pause,
+    /// Back to the start line (the recording goes on).
+    Reset,
+    /// End the session: summary, recording finished.
+    Finish,
+}
+
+impl ControlCommand {
+    /// Name as recorded.
+    pub fn name(self) -> &'static str {
+        match self {
+            ControlCommand::Start => "start",
+            ControlCommand::Pause => "pause",
+            ControlCommand::Reset => "reset",
+            ControlCommand::Finish => "finish",
+        }
+    }
+}
+
+/// Why a session is paused.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PauseReason {
+    /// The driver's `pause`.
+    Driver,
+    /// Input went silent.
+    Watchdog,
+    /// The driver's connection dropped.
+    Disconnect,
+}
+
+/// What comes into the machine, besides ticks.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Command {
+    /// Driver input (checked where it entered).
+    Input(DriverInput),
+    /// Driver command.
+    Control(ControlCommand),
+    /// A driver connected.
+    DriverJoined,
+    /// The driver's connection closed.
+    DriverLeft,
+    /// The server is shutting down.
+    Shutdown,
+}
+
+/// Why a status changed; clients see these words.
+pub type Reason = &'static str;
+
+/// What the machine asks its shell to do.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Output {
+    /// A tick was stepped: send it to the clients, record it at `time`.
+    Tick {
+        /// Recording time (monotonic across resets).
+        time: SimTime,
+        /// The tick.
+        record: Box<TickRecord>,
+        /// Lifecycle state when it was made.
+        state: SessionState,
+        /// Time since the (last) start, s.
+        lap_time_s: f64,
+        /// Cones hit so far in this run.
+        cones_hit: u32,
+    },
+    /// Record an event between ticks.
+    Event(SimTime, Event),
+    /// The run restarted: recorded metrics start again.
+    Reset,
+    /// The watchdog tripped (the shell counts and logs it).
+    Trip(Trip),
+    /// The lifecycle state changed; tell every client.
+    Status(SessionState, Reason),
+    /// The session is over: finish the recording with this summary, then
+    /// tell the clients (status, then the summary with its metrics).
+    End {
+        /// Final state.
+        state: SessionState,
+        /// Why.
+        reason: Reason,
+        /// Recording time of the summary.
+        time: SimTime,
+        /// The session's summary (trial metrics are added by the recorder).
+        summary: Box<SummaryRecord>,
+        /// Crossed the finish line.
+        completed: bool,
+    },
+}
+
+/// One live session's lifecycle.
+pub struct LiveMachine {
+    session: Session,
+    watchdog: Watchdog,
+    /// A person steers: input is expected while running.
+    expects_input: bool,
+    state: SessionState,
+    pause: Option<PauseReason>,
+    /// Recording-time offset of the current run (restarts keep time monotonic).
+    tick_base: u64,
+}
+
+impl std::fmt::Debug for LiveMachine {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("LiveMachine")
+            .field("state", &self.state)
+            .field("pause", &self.pause)
+            .finish_non_exhaustive()
+    }
+}
+
+impl LiveMachine {
+    /// A session waiting for `start` at time `now`. A person's session
+    /// (`spec().has_person()`) expects input while running.
+    pub fn new(session: Session, watchdog: WatchdogConfig, now: Duration) -> Self {
+        Self {
+            expects_input: session.spec().has_person(),
+            session,
+            watchdog: Watchdog::new(watchdog, now),
+            state: SessionState::Created,
+            pause: None,
+            tick_base: 0,
+        }
+    }
+
+    /// Lifecycle state.
+    pub fn state(&self) -> SessionState {
+        self.state
+    }
+
+    /// Why it is paused, if it is.
+    pub fn pause_reason(&self) -> Option<PauseReason> {
+        self.pause
+    }
+
+    /// The session (read-only: statistics for the shell's counters).
+    pub fn session(&self) -> &Session {
+        &self.session
+    }
+
+    fn record_time(&self) -> SimTime {
+        SimTime::from_ticks(self.tick_base + self.session.run().state().time.tick())
+    }
+
+    fn event(&self, event: Event, out: &mut Vec<Output>) {
+        out.push(Output::Event(self.record_time(), event));
+    }
+
+    fn end(&mut self, state: SessionState, reason: Reason, out: &mut Vec<Output>) {
+        self.state = state;
+        out.push(Output::End {
+            state,
+            reason,
+            time: self.record_time(),
+            summary: Box::new(self.session.summary()),
+            completed: self.session.finished(),
+        });
+    }
+
+    fn trip(&mut self, trip: Trip, out: &mut Vec<Output>) {
+        out.push(Output::Trip(trip));
+        self.event(
+            Event::Watchdog {
+                state: trip.name().to_owned(),
+            },
+            out,
+        );
+        match trip {
+            Trip::Stale => {
+                // Guidance ramps out; the car coasts (pedals released, the
+                // hand where it was last).
+                self.session.guidance_mut().stale();
+                if self.session.hold() == Hold::Free {
+                    self.session.set_hold(Hold::Coast);
+                }
+                out.push(Output::Status(self.state, "stale"));
+            }
+            Trip::Paused | Trip::Disconnected => {
+                self.session.guidance_mut().stale();
+                if self.state == SessionState::Running {
+                    self.state = SessionState::Paused;
+                    let (reason, words) = if trip == Trip::Paused {
+                        (PauseReason::Watchdog, "watchdog")
+                    } else {
+                        (PauseReason::Disconnect, "disconnected")
+                    };
+                    self.pause = Some(reason);
+                    self.session.set_hold(Hold::Brake);
+                    out.push(Output::Status(self.state, words));
+                }
+            }
+            Trip::Resumed => {
+                self.session.guidance_mut().resume();
+                if self.session.hold() == Hold::Coast {
+                    self.session.set_hold(Hold::Free);
+                }
+                match (self.state, self.pause) {
+                    (
+                        SessionState::Paused,
+                        Some(PauseReason::Watchdog | PauseReason::Disconnect),
+                    ) => {
+                        self.resume_running();
+                        out.push(Output::Status(self.state, "resumed"));
+                    }
+                    (SessionState::Running, _) => {
+                        out.push(Output::Status(self.state, "resumed"));
+                    }
+                    _ => {}
+                }
+            }
+            Trip::GraceExpired => self.end(SessionState::Aborted, "grace_expired", out),
+        }
+    }
+
+    fn resume_running(&mut self) {
+        self.state = SessionState::Running;
+        self.pause = None;
+        self.session.set_hold(Hold::Free);
+    }
+
+    /// Handle a command at time `now`; what it causes is appended to `out`.
+    pub fn command(&mut self, cmd: Command, now: Duration, out: &mut Vec<Output>) {
+        if self.state.is_over() {
+            return;
+        }
+        let trip = match cmd {
+            Command::Input(input) => {
+                self.session.set_input(input);
+                self.watchdog.on_input(now)
+            }
+            Command::DriverJoined => self.watchdog.on_connect(now),
+            Command::DriverLeft => self.watchdog.on_disconnect(now),
+            Command::Shutdown => {
+                self.end(SessionState::Aborted, "shutdown", out);
+                None
+            }
+            Command::Control(c) => {
+                self.control(c, now, out);
+                None
+            }
+        };
+        if let Some(t) = trip {
+            self.trip(t, out);
+        }
+    }
+
+    fn control(&mut self, c: ControlCommand, now: Duration, out: &mut Vec<Output>) {
+        self.event(
+            Event::Control {
+                command: c.name().to_owned(),
+            },
+            out,
+        );
+        match c {
+            ControlCommand::Start => {
+                if self.state != SessionState::Running {
+                    // An explicit start re-arms everything the watchdog held.
+                    self.session.guidance_mut().resume();
+                    self.watchdog.on_input(now);
+                    self.resume_running();
+                    out.push(Output::Status(self.state, "start"));
+                }
+            }
+            ControlCommand::Pause => {
+                if self.state == SessionState::Running {
+                    self.state = SessionState::Paused;
+                    self.pause = Some(PauseReason::Driver);
+                    out.push(Output::Status(self.state, "pause"));
+                }
+            }
+            ControlCommand::Reset => {
+                self.tick_base += self.session.run().state().time.tick() + 1;
+                self.session.restart();
+                out.push(Output::Reset);
+                self.state = SessionState::Created;
+                self.pause = None;
+                out.push(Output::Status(self.state, "reset"));
+            }
+            ControlCommand::Finish => self.end(SessionState::Finished, "finish", out),
+        }
+    }
+
+    /// One 30 Hz tick at time `now`: the watchdog, then (if the car moves)
+    /// a simulation step; what it causes is appended to `out`.
+    pub fn tick(&mut self, now: Duration, out: &mut Vec<Output>) {
+        if self.state.is_over() {
+            return;
+        }
+        let watching = self.expects_input && self.state == SessionState::Running;
+        if let Some(t) = self.watchdog.poll(now, watching) {
+            self.trip(t, out);
+            if self.state.is_over() {
+                return;
+            }
+        }
+        let braking = self.session.hold() == Hold::Brake;
+        let stepping =
+            self.state == SessionState::Running || (self.state == SessionState::Paused && braking);
+        if !stepping {
+            return;
+        }
+        let record = self.session.step();
+        if braking && self.session.run().state().car.speed_mps.abs() < STOPPED_SPEED_MPS {
+            self.session.set_hold(Hold::Free);
+        }
+        let run = self.session.run();
+        out.push(Output::Tick {
+            time: SimTime::from_ticks(self.tick_base + record.tick),
+            state: self.state,
+            lap_time_s: run.state().time.seconds(),
+            cones_hit: run.stats().cones_hit,
+            record: Box::new(record),
+        });
+        if self.session.finished() {
+            self.end(SessionState::Finished, "finished", out);
+        } else if self.session.run().state().time.tick() >= MAX_LIVE_DRIVE_S * u64::from(TICK_HZ) {
+            self.end(SessionState::Finished, "time_limit", out);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    //! The lifecycle driven by synthetic time: no clock, no threads, no
+    //! disk. Thresholds are the watchdog's defaults (stale 100 ms, pause
+    //! 500 ms, grace 30 s); ticks come every 33 ms like the server's.
+    use super::*;
+    use crate::session::spec::{ExpertChoice, Mode, SessionSpec, SpeedSpec};
+    use crate::sim::course::Course;
+
+    const TICK: Duration = Duration::from_millis(33);
+
+    struct Rig {
+        m: LiveMachine,
+        now: Duration,
+        out: Vec<Output>,
+    }
+
+    fn rig(initial_speed_mps: f64) -> Rig {
+        let course = Course::default_slalom().unwrap_or_else(|e| panic!("{e}"));
+        let spec = SessionSpec {
+            speed: SpeedSpec::Pedals { initial_speed_mps },
+            ..SessionSpec::new(Mode::Trainee, course, ExpertChoice::D1, 7)
+        };
+        let session = spec.build(None).unwrap_or_else(|e| panic!("{e}"));
+        Rig {
+            m: LiveMachine::new(session, WatchdogConfig::default(), Duration::ZERO),
+            now: Duration::ZERO,
+            out: Vec::new(),
+        }
+    }
+
+    fn input() -> Command {
+        Command::Input(DriverInput::new(Some(0.05), 0.3, 0.0).unwrap_or_else(|e| panic!("{e}")))
+    }
+
+    impl Rig {
+        fn cmd(&mut self, c: Command) -> Vec<Output> {
+            self.m.command(c, self.now, &mut self.out);
+            std::mem::take(&mut self.out)
+        }
+
+        /// One tick `TICK` after the last.
+        fn tick(&mut self) -> Vec<Output> {
+            self.now += TICK;
+            self.m.tick(self.now, &mut self.out);
+            std::mem::take(&mut self.out)
+        }
+
+        /// Ticks with input each tick for `d`.
+        fn drive(&mut self, d: Duration) -> usize {
+            let end = self.now + d;
+            let mut stepped = 0;
+            while self.now < end {
+                self.cmd(input());
+                stepped += ticks(&self.tick());
+            }
+            stepped
+        }
+
+        /// Silent ticks until a status comes; (reason, time since `from`).
+        fn until_status(&mut self, from: Duration) -> (SessionState, Reason, Duration) {
+            for _ in 0..3000 {
+                for o in self.tick() {
+                    match o {
+                        Output::Status(s, r)
+                        | Output::End {
+                            state: s,
+                            reason: r,
+                            ..
+                        } => {
+                            return (s, r, self.now - from);
+                        }
+                        _ => {}
+                    }
+                }
+            }
+            panic!("no status change");
+        }
+
+        fn speed(&self) -> f64 {
+            self.m.session().run().state().car.speed_mps
+        }
+    }
+
+    fn ticks(out: &[Output]) -> usize {
+        out.iter()
+            .filter(|o| matches!(o, Output::Tick { .. }))
+            .count()
+    }
+
+    fn statuses(out: &[Output]) -> Vec<(SessionState, Reason)> {
+        out.iter()
+            .filter_map(|o| match o {
+                Output::Status(s, r) => Some((*s, *r)),
+                _ => None,
+            })
+            .collect()
+    }
+
+    #[test]
+    fn created_sessions_wait_for_start_and_record_the_command() {
+        let mut r = rig(5.0);
+        r.cmd(Command::DriverJoined);
+        assert_eq!(ticks(&r.tick()), 0, "nothing moves before start");
+        let out = r.cmd(Command::Control(ControlCommand::Start));
+        assert!(
+            matches!(&out[0], Output::Event(_, Event::Control { command }) if command == "start")
+        );
+        assert_eq!(statuses(&out), [(SessionState::Running, "start")]);
+        assert_eq!(r.drive(Duration::from_millis(330)), 10);
+        assert_eq!(r.m.state(), SessionState::Running);
+    }
+
+    #[test]
+    fn silence_goes_stale_then_pauses_brakes_to_a_stop_and_input_resumes() {
+        let mut r = rig(8.0);
+        r.cmd(Command::DriverJoined);
+        r.cmd(Command::Control(ControlCommand::Start));
+        r.drive(Duration::from_secs(2));
+        // The last input came just before the last tick.
+        let silent_from = r.now - TICK;
+        let (state, reason, after) = r.until_status(silent_from);
+        assert_eq!((state, reason), (SessionState::Running, "stale"));
+        assert!(after >= Duration::from_millis(100) && after < Duration::from_millis(133));
+        assert_eq!(r.m.session().hold(), crate::session::live::Hold::Coast);
+        assert_eq!(
+            r.m.session().input().throttle(),
+            0.3,
+            "the input is kept, not overwritten"
+        );
+        let (state, reason, after) = r.until_status(silent_from);
+        assert_eq!((state, reason), (SessionState::Paused, "watchdog"));
+        assert!(after >= Duration::from_millis(500) && after < Duration::from_millis(533));
+        // Paused by the watchdog: it brakes to a stop, then stops stepping.
+        assert!(r.speed() > 1.0);
+        let mut stepped = 0;
+        for _ in 0..300 {
+            stepped += ticks(&r.tick());
+        }
+        assert!(
+            stepped > 0 && stepped < 300,
+            "brakes, then freezes ({stepped} ticks)"
+        );
+        assert!(r.speed().abs() < STOPPED_SPEED_MPS);
+        assert_eq!(ticks(&r.tick()), 0);
+        // Input resumes it.
+        let out = r.cmd(input());
+        assert_eq!(statuses(&out), [(SessionState::Running, "resumed")]);
+        assert!(out.iter().any(|o| matches!(o, Output::Trip(Trip::Resumed))));
+        assert_eq!(ticks(&r.tick()), 1);
+    }
+
+    #[test]
+    fn a_driver_pause_holds_the_car_where_it_is_until_start() {
+        let mut r = rig(6.0);
+        r.cmd(Command::DriverJoined);
+        r.cmd(Command::Control(ControlCommand::Start));
+        r.drive(Duration::from_secs(1));
+        let out = r.cmd(Command::Control(ControlCommand::Pause));
+        assert_eq!(statuses(&out), [(SessionState::Paused, "pause")]);
+        assert_eq!(r.m.pause_reason(), Some(PauseReason::Driver));
+        let x = r.m.session().run().state().car.x_m;
+        for _ in 0..100 {
+            assert_eq!(ticks(&r.tick()), 0);
+        }
+        assert_eq!(r.m.session().run().state().car.x_m, x);
+        // Input while paused by the driver does not resume it.
+        assert!(statuses(&r.cmd(input())).is_empty());
+        let out = r.cmd(Command::Control(ControlCommand::Start));
+        assert_eq!(statuses(&out), [(SessionState::Running, "start")]);
+        assert_eq!(r.drive(Duration::from_millis(99)), 3);
+    }
+
+    #[test]
+    fn disconnect_pauses_reconnect_resumes_and_grace_expiry_aborts() {
+        let mut r = rig(5.0);
+        r.cmd(Command::DriverJoined);
+        r.cmd(Command::Control(ControlCommand::Start));
+        r.drive(Duration::from_secs(1));
+        let out = r.cmd(Command::DriverLeft);
+        assert_eq!(statuses(&out), [(SessionState::Paused, "disconnected")]);
+        r.now += Duration::from_secs(29);
+        r.tick();
+        assert_eq!(r.m.state(), SessionState::Paused, "within the 30 s grace");
+        let out = r.cmd(Command::DriverJoined);
+        assert_eq!(statuses(&out), [(SessionState::Running, "resumed")]);
+        r.drive(Duration::from_millis(500));
+        r.cmd(Command::DriverLeft);
+        let left = r.now;
+        let (state, reason, after) = r.until_status(left);
+        assert_eq!((state, reason), (SessionState::Aborted, "grace_expired"));
+        assert!(after >= Duration::from_secs(30) && after < Duration::from_millis(30_033));
+        // The end carries the summary; nothing happens after it.
+        assert!(ticks(&r.tick()) == 0 && r.cmd(input()).is_empty());
+    }
+
+    #[test]
+    fn reset_restarts_the_run_and_keeps_recording_time_monotonic() {
+        let mut r = rig(5.0);
+        r.cmd(Command::DriverJoined);
+        r.cmd(Command::Control(ControlCommand::Start));
+        r.drive(Duration::from_millis(330));
+        let out = r.cmd(Command::Control(ControlCommand::Reset));
+        assert!(out.iter().any(|o| matches!(o, Output::Reset)));
+        assert_eq!(statuses(&out), [(SessionState::Created, "reset")]);
+        assert_eq!(r.m.session().run().state().time.tick(), 0);
+        assert_eq!(r.m.session().input(), DriverInput::RELEASED);
+        r.cmd(Command::Control(ControlCommand::Start));
+        r.cmd(input());
+        let out = r.tick();
+        let Some(Output::Tick { time, record, .. }) = out.first() else {
+            panic!("no tick: {out:?}");
+        };
+        assert_eq!(record.tick, 0, "a new run");
+        assert_eq!(
+            time.tick(),
+            11,
+            "10 ticks, then one for the reset, then this one"
+        );
+    }
+
+    #[test]
+    fn finish_ends_with_a_summary_and_shutdown_aborts() {
+        let mut r = rig(5.0);
+        r.cmd(Command::DriverJoined);
+        r.cmd(Command::Control(ControlCommand::Start));
+        r.drive(Duration::from_millis(330));
+        let out = r.cmd(Command::Control(ControlCommand::Finish));
+        let Some(Output::End {
+            state,
+            reason,
+            summary,
+            completed,
+            ..
+        }) = out.last()
+        else {
+            panic!("no end: {out:?}");
+        };
+        assert_eq!(
+            (*state, *reason, *completed),
+            (SessionState::Finished, "finish", false)
+        );
+        assert_eq!(summary.ticks, 10);
+        assert!(r.m.state().is_over());
+
+        let mut r = rig(5.0);
+        let out = r.cmd(Command::Shutdown);
+        assert!(matches!(
+            out.last(),
+            Some(Output::End {
+                state: SessionState::Aborted,
+                reason: "shutdown",
+                ..
+            })
+        ));
+    }
+
+    #[test]
+    fn a_session_nobody_joins_expires_after_the_grace_period() {
+        let mut r = rig(5.0);
+        let (state, reason, after) = r.until_status(Duration::ZERO);
+        assert_eq!((state, reason), (SessionState::Aborted, "grace_expired"));
+        assert!(after >= Duration::from_secs(30));
+    }
+
+    #[test]
+    fn each_tick_is_one_output_with_its_frame_data() {
+        let mut r = rig(5.0);
+        r.cmd(Command::DriverJoined);
+        r.cmd(Command::Control(ControlCommand::Start));
+        r.cmd(input());
+        let out = r.tick();
+        let [
+            Output::Tick {
+                state,
+                lap_time_s,
+                cones_hit,
+                record,
+                ..
+            },
+        ] = out.as_slice()
+        else {
+            panic!("{out:?}");
+        };
+        assert_eq!((*state, *cones_hit), (SessionState::Running, 0));
+        assert!((lap_time_s - 1.0 / 30.0).abs() < 1e-12);
+        assert_eq!(record.input.hand_angle_rad, Some(0.05));
+        assert_eq!(record.input.throttle, 0.3);
+    }
+}

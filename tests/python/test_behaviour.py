@@ -1,0 +1,72 @@
+"""Behaviour kept across the session-spec / one-executor refactor: the same
+commands give recordings with the same tick content as the binary before
+it (fixtures/behaviour.json, made by `behaviour.py` with that binary). The
+one intended change is that a tick's wheel torques are the ones it
+produced (record version 2) rather than the previous tick's: the digests
+compare the torques each tick produced, whichever version recorded them.
+
+The CNN's answers changed in their last bits: every answer now goes
+through tract's matrix-matrix kernels (batches of 2 to 32, so a trial is
+the same whatever batch it was inferred in), where batch-1 inference used
+its matrix-vector kernels. So for the CNN run the outcome (completion,
+cones, sets, duration) must be identical and the other metrics agree to
+1e-3 relative; runs with synthetic experts and the dataset are bit-identical."""
+
+import json
+import math
+from pathlib import Path
+
+import pytest
+
+import behaviour
+from conftest import ROOT, binary
+
+FIXTURE = Path(__file__).parent / "fixtures" / "behaviour.json"
+EXACT_OUTCOME = ("trial", "seed", "completed", "cones_hit", "sets_entered", "duration_s")
+
+
+@pytest.fixture(scope="module")
+def now(tmp_path_factory):
+    out = tmp_path_factory.mktemp("behaviour")
+    behaviour.make(out, binary(), ROOT)
+    return behaviour.fixture(out)
+
+
+@pytest.fixture(scope="module")
+def before():
+    return json.loads(FIXTURE.read_text())
+
+
+@pytest.mark.parametrize("name", ["d1", "trainee", "demo"])
+def test_synthetic_expert_runs_are_bit_identical(now, before, name):
+    assert now["runs"][name]["metrics"] == before["runs"][name]["metrics"]
+    assert now["runs"][name]["recordings"] == before["runs"][name]["recordings"]
+
+
+def test_the_dataset_is_bit_identical(now, before):
+    assert len(now["dataset"]) == 20
+    assert now["dataset"] == before["dataset"]
+
+
+def test_cnn_run_keeps_its_outcome_and_metrics(now, before):
+    old, new = before["runs"]["cnn"]["metrics"], now["runs"]["cnn"]["metrics"]
+    assert len(new) == len(old) == 17
+    for a, b in zip(old, new):
+        for k in EXACT_OUTCOME:
+            assert a[k] == b[k], (a["trial"], k)
+        for k, v in a.items():
+            if isinstance(v, float):
+                assert math.isclose(v, b[k], rel_tol=1e-3, abs_tol=1e-3), (a["trial"], k, v, b[k])
+    ticks = [r["ticks"] for r in now["runs"]["cnn"]["recordings"]]
+    assert ticks == [r["ticks"] for r in before["runs"]["cnn"]["recordings"]]
+
+
+def test_ticks_carry_their_own_torque_and_version(tmp_path):
+    """Version 2: the first tick of an autopilot run already holds the
+    guidance torque its own substeps produced (non-zero: the wheel is
+    pulled from the first tick), where version 1 recorded 0 there."""
+    behaviour.subprocess.run([binary(), "run", "--trials", "1", "--expert", "d1", "--out", str(tmp_path)],
+                             check=True, capture_output=True, cwd=ROOT)
+    ticks = behaviour.ticks(next(tmp_path.glob("trial*.mcap")))
+    assert all(t["version"] == 2 for t in ticks)
+    assert ticks[0]["wheel"]["guidance_torque_nm"] != 0.0
