@@ -1,10 +1,13 @@
 import { describe, expect, it } from 'vitest';
 import { sessionQuery } from '../src/api/sessions';
 import type { SessionInfo, SummaryRecord } from '../src/api/types';
+import { modeLabel } from '../src/views/drive/hud';
+import { torqueMaxOf } from '../src/views/drive/session';
 import { createBody } from '../src/views/drive/setup';
 import { progressPoints } from '../src/views/progress';
 import { metricRows } from '../src/views/review';
 import { runBody, trialMetrics } from '../src/views/runs';
+import { settings } from './fixtures/served';
 
 const summary = (over: Partial<SummaryRecord> = {}): SummaryRecord => ({
   completed: true, ticks: 300, duration_s: 10, cones_hit: 1, sets_entered: 0, off_road_ticks: 0,
@@ -42,11 +45,23 @@ describe('what the dashboard shows', () => {
   });
   it('progress: finished sessions, oldest first', () => {
     const s = (id: string, created_at: string, live = false, sum: SummaryRecord | null = summary()): SessionInfo =>
-      ({ id, created_at, live, summary: sum, trainee: 'ana', owner: 'ana', mode: 'trainee', course: 'slalom', state: 'finished', settings: {} }) as SessionInfo;
+      ({ id, created_at, live, summary: sum, trainee: 'ana', owner: 'ana', mode: 'trainee', course: 'slalom', state: 'finished', settings }) as SessionInfo;
     const pts = progressPoints([s('b', '2026-12-13T10:00:00Z'), s('a', '2026-12-12T10:00:00Z'), s('live', '2026-12-14T00:00:00Z', true, null)]);
     expect(pts.map((p) => [p.n, p.session.id, p.mean_authority, p.rms_error_deg])).toEqual([[1, 'a', 0.5, 4], [2, 'b', 0.5, 4]]);
   });
   it('trial metrics by their CLI names', () => {
     expect(trialMetrics({ cones_hit: 2, completed: true } as never)['cones_hit']).toBe(2);
+  });
+});
+
+describe('typed session settings', () => {
+  it('torque max is the envelope in force, 3 N·m only without one', () => {
+    expect(torqueMaxOf(settings)).toBe(2.5);
+    expect(torqueMaxOf({ ...settings, guidance: { ...settings.guidance, envelope: undefined } })).toBe(3);
+  });
+  it('mode label: the mode and, except for a demo, the guidance kind', () => {
+    expect(modeLabel({ mode: 'trainee', settings })).toBe('trainee · fading');
+    expect(modeLabel({ mode: 'demo', settings: { ...settings, mode: 'demo', guidance: { mode: { kind: 'off' } } } })).toBe('demo');
+    expect(modeLabel({ mode: 'autopilot', settings: { ...settings, guidance: {} } })).toBe('autopilot');
   });
 });

@@ -180,9 +180,11 @@ impl CreateSession {
             .unwrap_or_else(|| caller_name.to_owned());
         check_name("trainee", &trainee)?;
         let (course, course_name) = CourseChoice::resolve(self.course.as_ref())?;
+        // A seed the server draws fits in 53 bits, so that a browser (whose
+        // numbers are doubles) reads it back exactly.
         let seed = self
             .seed
-            .unwrap_or_else(|| uuid::Uuid::new_v4().as_u64_pair().0);
+            .unwrap_or_else(|| uuid::Uuid::new_v4().as_u64_pair().0 >> 11);
         let speed = match (&self.speed, self.mode) {
             (Some(s), _) => s.clone(),
             (None, Mode::Trainee) => SpeedSpec::Pedals {

@@ -224,7 +224,7 @@ export interface paths {
                     /** @description Only live (true) or only not live (false). */
                     live?: boolean;
                     /** @description Only this mode. */
-                    mode?: string;
+                    mode?: components["schemas"]["Mode"];
                     /** @description Created at or after (RFC 3339). */
                     since?: string;
                     /** @description (The WebSocket token parameter, ignored here.) */
@@ -377,6 +377,58 @@ export interface paths {
                 };
             };
         };
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/sessions/{id}/geometry": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /** What to draw: the course, its cones in hit-event order, the car */
+        get: {
+            parameters: {
+                query?: never;
+                header?: never;
+                path: {
+                    /** @description Session id. */
+                    id: string;
+                };
+                cookie?: never;
+            };
+            requestBody?: never;
+            responses: {
+                /**
+                 * @description What a client needs to draw a session: the course, every cone where the
+                 *     server puts it (in the order of the `cone` index of `cone_hit` events),
+                 *     and the car. Served with the session so that no client re-derives it.
+                 */
+                200: {
+                    headers: {
+                        [name: string]: unknown;
+                    };
+                    content: {
+                        "application/json": components["schemas"]["Geometry"];
+                    };
+                };
+                /** @description an error: `{ error: { code, message } }` with a stable code */
+                default: {
+                    headers: {
+                        [name: string]: unknown;
+                    };
+                    content: {
+                        "application/json": components["schemas"]["ErrorBody"];
+                    };
+                };
+            };
+        };
+        put?: never;
+        post?: never;
+        delete?: never;
         options?: never;
         head?: never;
         patch?: never;
@@ -602,6 +654,70 @@ export interface paths {
 export type webhooks = Record<string, never>;
 export interface components {
     schemas: {
+        /** @description Authority: the factor in τ = authority · (P e + D ė + feed-forward). */
+        AuthorityMode: {
+            /** @constant */
+            kind: "off";
+        } | {
+            /**
+             * Format: double
+             * @description The authority, in [0, 1].
+             */
+            authority: number;
+            /** @constant */
+            kind: "fixed";
+        } | {
+            /**
+             * Format: double
+             * @description Largest authority, in [0, 1] (default 1).
+             * @default 1
+             */
+            authority_max?: number;
+            /**
+             * Format: double
+             * @description Least authority, in [0, 1] (default 0.2: a good trainee still feels
+             *     a hint of the expert instead of a sudden silence).
+             * @default 0.2
+             */
+            authority_min?: number;
+            /**
+             * Format: double
+             * @description RMS error at or above which authority rises to `authority_max`, rad
+             *     (default 12°: a clearly wrong line through a cone gate).
+             * @default 0.20943951023931956
+             */
+            error_high_rad?: number;
+            /**
+             * Format: double
+             * @description RMS error at or below which authority falls to `authority_min`, rad
+             *     (default 3°: about the resolution a trainee perceives on the rim).
+             * @default 0.05235987755982989
+             */
+            error_low_rad?: number;
+            /**
+             * Format: double
+             * @description Fastest fall of authority, 1/s (default 0.1: help is withdrawn over
+             *     ~8 s, slower than it returns, so fading is not felt as a jolt).
+             * @default 0.1
+             */
+            fall_per_s?: number;
+            /** @constant */
+            kind: "fading";
+            /**
+             * Format: double
+             * @description Fastest rise of authority, 1/s (default 0.5: full help back within
+             *     2 s of losing the line).
+             * @default 0.5
+             */
+            rise_per_s?: number;
+            /**
+             * Format: double
+             * @description Time constant of the exponentially weighted mean square error, s
+             *     (default 2 s: about one lane change of the slalom).
+             * @default 2
+             */
+            window_s?: number;
+        };
         /** @description A batch's aggregate metrics (the bottom line of `drivecoach run`). */
         BatchSummary: {
             /**
@@ -656,6 +772,34 @@ export interface components {
             name: string;
             /** @description Role. */
             role: components["schemas"]["Role"];
+        };
+        /** @description The car's outline, for drawing (the server's own numbers). */
+        CarDims: {
+            /**
+             * Format: double
+             * @description Centre of gravity to front axle, m.
+             */
+            cg_to_front_axle_m: number;
+            /**
+             * Format: double
+             * @description Centre of gravity to rear axle, m.
+             */
+            cg_to_rear_axle_m: number;
+            /**
+             * Format: double
+             * @description Front bumper ahead of the front axle, m.
+             */
+            front_overhang_m: number;
+            /**
+             * Format: double
+             * @description Body length, m.
+             */
+            length_m: number;
+            /**
+             * Format: double
+             * @description Body width, m.
+             */
+            width_m: number;
         };
         /** @description The car at the end of a tick. */
         CarMsg: {
@@ -733,6 +877,25 @@ export interface components {
             command: components["schemas"]["ControlCommand"];
             /** @constant */
             type: "control";
+        };
+        /** @description One cone on the ground. */
+        Cone: {
+            /**
+             * Format: uint
+             * @description Index into `Course::cone_sets` of the set the cone lines, or `None`
+             *     for a boundary cone.
+             */
+            set?: number | null;
+            /**
+             * Format: double
+             * @description Position along the course, metres.
+             */
+            x_m: number;
+            /**
+             * Format: double
+             * @description Lateral position, metres.
+             */
+            y_m: number;
         };
         /** @description A straight row of cones from one point to another (lane edges). */
         ConeRow: {
@@ -835,6 +998,8 @@ export interface components {
         CourseChoice: string | components["schemas"]["Course"];
         /** @description `201` body of `POST /api/sessions`. */
         CreatedSession: {
+            /** @description What to draw: course, cones in hit-event order, the car. */
+            geometry: components["schemas"]["Geometry"];
             /** @description Id. */
             id: components["schemas"]["Id"];
             /** @description The session. */
@@ -853,19 +1018,19 @@ export interface components {
              * @description Simulated driver of trainee/demo trials (default `novice` / `d1`).
              * @default null
              */
-            driver?: string | null;
+            driver?: components["schemas"]["DriverChoice"] | null;
             /**
-             * @description θd source: `cnn` (default with a model) or `d1`…`d4`.
+             * @description θd source (default `cnn` with a model, else `d1`).
              * @default null
              */
-            expert?: string | null;
+            expert?: components["schemas"]["ExpertChoice"] | null;
             /**
              * @description Guidance of trainee trials (default `fixed`).
              * @default null
              */
             guidance?: components["schemas"]["GuidanceChoice"] | null;
             /** @description Who drives. */
-            mode: components["schemas"]["TrialMode"];
+            mode: components["schemas"]["Mode"];
             /**
              * Format: uint64
              * @description Batch seed (default 1, like the CLI).
@@ -891,22 +1056,22 @@ export interface components {
              */
             course?: components["schemas"]["CourseChoice"] | null;
             /**
-             * @description Who drives a demo: `d1`…`d4` (default `d1`).
+             * @description Who drives a demo (default `d1`).
              * @default null
              */
-            driver?: string | null;
+            driver?: components["schemas"]["DriverChoice"] | null;
             /**
-             * @description θd source: `cnn` (default when the server has a model) or `d1`…`d4`.
+             * @description θd source (default `cnn` when the server has a model, else `d1`).
              * @default null
              */
-            expert?: string | null;
+            expert?: components["schemas"]["ExpertChoice"] | null;
             /**
              * @description Guidance.
              * @default null
              */
-            guidance?: components["schemas"]["GuidanceSettings"] | null;
+            guidance?: components["schemas"]["GuidanceSpec"] | null;
             /** @description Who drives. */
-            mode: components["schemas"]["LiveMode"];
+            mode: components["schemas"]["Mode"];
             /**
              * Format: uint64
              * @description Seed of the session's randomness (default: random).
@@ -917,12 +1082,45 @@ export interface components {
              * @description Speed (default: pedals for trainee, a random profile otherwise).
              * @default null
              */
-            speed?: components["schemas"]["SpeedSettings"] | null;
+            speed?: components["schemas"]["SpeedSpec"] | null;
             /**
              * @description The trainee (default: the caller; trainees may only name themselves).
              * @default null
              */
             trainee?: string | null;
+        };
+        /** @description A simulated driver by name. */
+        DriverChoice: "novice" | "d1" | "d2" | "d3" | "d4";
+        /** @description The safety envelope. */
+        EnvelopeParams: {
+            /**
+             * Format: double
+             * @description |dτ/dt| never exceeds this, N·m/s (default 60: full scale in 50 ms,
+             *     felt as a push rather than a knock, while the ~4 Hz servo keeps its
+             *     small-signal behaviour; 0.0625 N·m per substep).
+             * @default 60
+             */
+            slew_nm_per_s?: number;
+            /**
+             * Format: double
+             * @description When stale, torque ramps from full scale to zero in this time, s
+             *     (default 0.1; the zero is reached within max(this, τ_max/slew)).
+             * @default 0.1
+             */
+            stale_ramp_s?: number;
+            /**
+             * Format: uint32
+             * @description A target older than this many ticks counts as stale (default 3 =
+             *     100 ms at 30 Hz, the server watchdog's period).
+             * @default 3
+             */
+            target_stale_after_ticks?: number;
+            /**
+             * Format: double
+             * @description |τ| never exceeds this, N·m (default 3, DESIGN.md; ≤ 10).
+             * @default 3
+             */
+            torque_max_nm?: number;
         };
         /** @description The error body. */
         ErrorBody: {
@@ -985,6 +1183,8 @@ export interface components {
             /** @constant */
             kind: "control";
         };
+        /** @description Who says which angle an expert would hold (θd). */
+        ExpertChoice: "cnn" | "d1" | "d2" | "d3" | "d4";
         /**
          * @description Parameters of performance-based fading. Errors are wheel angles in
          *     radians; the defaults are round numbers of degrees.
@@ -1039,10 +1239,92 @@ export interface components {
              */
             window_s?: number;
         };
-        /** @description Guidance authority of trainee trials. */
+        /** @description Gain schedule: see `guidance::gains` for the formulas. */
+        GainSchedule: {
+            /**
+             * Format: double
+             * @description Fraction of the estimated aligning torque fed forward, in [0, 1]
+             *     (default 1: cancel it, so tracking does not degrade with speed).
+             * @default 1
+             */
+            align_feedforward?: number;
+            /**
+             * Format: double
+             * @description Extra P per unit of steady-state aligning stiffness K_al(v), so the
+             *     servo stiffens with speed (default 5: the aligning torque the
+             *     feed-forward misestimates by x % costs at most x/6 % of the target).
+             * @default 5
+             */
+            align_stiffness_factor?: number;
+            /**
+             * Format: double
+             * @description P at standstill, N·m/rad (default 40: Coulomb friction of 0.3 N·m can
+             *     hold the wheel at most 0.3/40 rad = 0.43° off target).
+             * @default 40
+             */
+            base_stiffness_nm_per_rad?: number;
+            /**
+             * Format: double
+             * @description Target damping ratio of the closed loop (default 0.9).
+             * @default 0.9
+             */
+            damping_ratio?: number;
+        };
+        /**
+         * @description What a client needs to draw a session: the course, every cone where the
+         *     server puts it (in the order of the `cone` index of `cone_hit` events),
+         *     and the car. Served with the session so that no client re-derives it.
+         */
+        Geometry: {
+            /** @description The car. */
+            car: components["schemas"]["CarDims"];
+            /** @description Every cone, indexed like hit events. */
+            cones: components["schemas"]["Cone"][];
+            /** @description The course (road, cone sets, gates, finish line). */
+            course: components["schemas"]["Course"];
+        };
+        /** @description How much guidance a trainee gets. */
         GuidanceChoice: "off" | "fixed" | "fading";
+        /** @description The complete guidance configuration. */
+        GuidanceConfig: {
+            /**
+             * @description Safety envelope, applied last to every output.
+             * @default {
+             *       "slew_nm_per_s": 60,
+             *       "stale_ramp_s": 0.1,
+             *       "target_stale_after_ticks": 3,
+             *       "torque_max_nm": 3
+             *     }
+             */
+            envelope?: components["schemas"]["EnvelopeParams"];
+            /**
+             * @description Gain schedule of the PD law.
+             * @default {
+             *       "align_feedforward": 1,
+             *       "align_stiffness_factor": 5,
+             *       "base_stiffness_nm_per_rad": 40,
+             *       "damping_ratio": 0.9
+             *     }
+             */
+            gains?: components["schemas"]["GainSchedule"];
+            /**
+             * @description How much of the PD torque reaches the wheel.
+             * @default {
+             *       "authority": 1,
+             *       "kind": "fixed"
+             *     }
+             */
+            mode?: components["schemas"]["AuthorityMode"];
+            /**
+             * @description Smoothing of the 30 Hz target for the 960 Hz servo.
+             * @default {
+             *       "bandwidth_radps": 20
+             *     }
+             */
+            reference?: components["schemas"]["ReferenceFilterParams"];
+        };
         /** @description Guidance of a session. */
-        GuidanceSettings: {
+        GuidanceSpec: {
             /**
              * Format: double
              * @description Authority of `fixed`, in [0, 1] (default 1).
@@ -1055,11 +1337,10 @@ export interface components {
              */
             fading?: components["schemas"]["FadingParams"] | null;
             /**
-             * @description `off`, `fixed` or `fading` (default: `fixed` for trainee and
-             *     autopilot; a demo is always `off`).
-             * @default null
+             * @description `off`, `fixed` or `fading` (default `fixed`; a demo is always off).
+             * @default fixed
              */
-            mode?: components["schemas"]["GuidanceChoice"] | null;
+            mode?: components["schemas"]["GuidanceChoice"];
         };
         /**
          * Format: uuid
@@ -1104,7 +1385,7 @@ export interface components {
             /** @description Only live (true) or only not live (false). */
             live?: boolean | null;
             /** @description Only this mode. */
-            mode?: string | null;
+            mode?: components["schemas"]["Mode"] | null;
             /** @description Created at or after (RFC 3339). */
             since?: string | null;
             /** @description (The WebSocket token parameter, ignored here.) */
@@ -1114,8 +1395,6 @@ export interface components {
             /** @description Created before (RFC 3339). */
             until?: string | null;
         };
-        /** @description Session mode. */
-        LiveMode: "trainee" | "autopilot" | "demo";
         /** @description The start of a recording: everything needed to reproduce the run. */
         MetaRecord: {
             /** @description The course (inline, so the recording is self-contained). */
@@ -1134,6 +1413,8 @@ export interface components {
              */
             seed: number;
         };
+        /** @description Who drives. */
+        Mode: "trainee" | "autopilot" | "demo";
         /** @description A built-in course. */
         NamedCourse: {
             /** @description The course. */
@@ -1182,6 +1463,19 @@ export interface components {
              *     }
              */
             wheel?: components["schemas"]["WheelParams"];
+        };
+        /** @description The reference filter that turns the 30 Hz target into a smooth θd, θ̇d. */
+        ReferenceFilterParams: {
+            /**
+             * Format: double
+             * @description Natural frequency of the critically damped filter, rad/s (default 20:
+             *     the fastest that keeps a 30° step free of overshoot once the 3 N·m
+             *     limit saturates the servo; 2 % settling of the filter itself after a
+             *     step in 0.29 s; low-frequency lag 2/ω = 100 ms, plus half a tick for
+             *     the input ramp).
+             * @default 20
+             */
+            bandwidth_radps?: number;
         };
         /** @description The drivable area: an axis-aligned strip of road. */
         Road: {
@@ -1269,6 +1563,11 @@ export interface components {
             /** @constant */
             type: "status";
         } | {
+            /** @description The geometry. */
+            geometry: components["schemas"]["Geometry"];
+            /** @constant */
+            type: "meta";
+        } | {
             /** @description The summary record (as recorded). */
             summary: components["schemas"]["SummaryRecord"];
             /** @constant */
@@ -1280,6 +1579,32 @@ export interface components {
             message: string;
             /** @constant */
             type: "error";
+        };
+        /** @description The settings in force, as stored with a session and shown by the API. */
+        SessionSettings: {
+            /** @description The course's listed name. */
+            course: string;
+            /** @description The simulated driver (demo, simulated trainee), by name. */
+            driver?: string | null;
+            /** @description θd source. */
+            expert?: components["schemas"]["ExpertChoice"] | null;
+            /** @description The guidance law in force, resolved (authority, gains, envelope). */
+            guidance: components["schemas"]["GuidanceConfig"];
+            /** @description Who drives. */
+            mode: components["schemas"]["Mode"];
+            /**
+             * Format: uint64
+             * @description Seed of the session's randomness.
+             */
+            seed: number;
+            /** @description Speed. */
+            speed: components["schemas"]["SpeedSpec"];
+            /**
+             * Format: uint
+             * @description Index of the trial in its automated run.
+             * @default null
+             */
+            trial?: number | null;
         };
         /** @description Session lifecycle. */
         SessionState: "created" | "running" | "paused" | "finished" | "aborted";
@@ -1293,8 +1618,8 @@ export interface components {
             id: components["schemas"]["Id"];
             /** @description Has a running loop (WebSocket available). */
             live: boolean;
-            /** @description trainee / autopilot / demo. */
-            mode: string;
+            /** @description Who drives. */
+            mode: components["schemas"]["Mode"];
             /** @description Creator. */
             owner: string;
             /**
@@ -1305,7 +1630,7 @@ export interface components {
             /** @description The automated run it belongs to. */
             run_id?: components["schemas"]["Id"] | null;
             /** @description Settings in force. */
-            settings: unknown;
+            settings: components["schemas"]["SessionSettings"];
             /** @description Lifecycle state. */
             state: components["schemas"]["SessionState"];
             /** @description Summary metrics once over. */
@@ -1330,16 +1655,16 @@ export interface components {
             /** @description Knot times, s, strictly increasing, starting at 0. */
             times_s: number[];
         };
-        /** @description Speed of a live session. */
-        SpeedSettings: {
-            /**
-             * Format: double
-             * @description Speed at the start, m/s (default 0).
-             * @default 0
-             */
-            initial_speed_mps?: number;
+        /** @description How the car's speed is set. */
+        SpeedSpec: {
             /** @constant */
-            kind: "pedals";
+            kind: "random";
+            /**
+             * Format: uint64
+             * @description Seed of the profile (default: the session's seed).
+             * @default null
+             */
+            seed?: number | null;
         } | {
             /** @constant */
             kind: "constant";
@@ -1350,31 +1675,18 @@ export interface components {
             kmh: number;
         } | {
             /** @constant */
-            kind: "random";
-            /**
-             * Format: uint64
-             * @description Seed of the profile (default: the session's seed).
-             * @default null
-             */
-            seed?: number | null;
-        };
-        /** @description The speed of each trial. */
-        SpeedSpec: {
-            /** @constant */
-            kind: "random";
-        } | {
-            /** @constant */
-            kind: "constant";
-            /**
-             * Format: double
-             * @description Speed, km/h.
-             */
-            kmh: number;
-        } | {
-            /** @constant */
             kind: "profile";
             /** @description The profile. */
             profile: components["schemas"]["SpeedProfile"];
+        } | {
+            /**
+             * Format: double
+             * @description Speed at the start, m/s (default 0).
+             * @default 0
+             */
+            initial_speed_mps?: number;
+            /** @constant */
+            kind: "pedals";
         };
         /** @description Where and how the car starts. */
         StartPose: {
@@ -1479,6 +1791,12 @@ export interface components {
              * @description Seconds since the start (derived from the substep counter).
              */
             time_s: number;
+            /**
+             * Format: uint32
+             * @description Record version ([`TICK_RECORD_VERSION`]; absent = 1).
+             * @default 1
+             */
+            version?: number;
             /** @description The wheel. */
             wheel: components["schemas"]["WheelMsg"];
         };
@@ -1486,6 +1804,8 @@ export interface components {
         Trace: {
             /** @description Every event (also inside the ticks; here with those between ticks). */
             events: components["schemas"]["Event"][];
+            /** @description What to draw (from the recorded course and plant). */
+            geometry?: components["schemas"]["Geometry"] | null;
             /** @description The run's parameters. */
             meta?: components["schemas"]["MetaRecord"] | null;
             /** @description The summary. */
@@ -1493,8 +1813,6 @@ export interface components {
             /** @description Every tick. */
             ticks: components["schemas"]["TickRecord"][];
         };
-        /** @description Who drives a trial. */
-        TrialMode: "autopilot" | "trainee" | "demo";
         /** @description One trial's result: the CLI's per-trial metrics plus its session. */
         TrialResult: {
             /** @description Crossed the finish line. */
@@ -1683,11 +2001,14 @@ export interface components {
              */
             yaw_inertia_kgm2?: number;
         };
-        /** @description The steering wheel at the end of a tick. */
+        /**
+         * @description The steering wheel: angle and rate at the start of the tick, torques of
+         *     the tick's last substep (see [`TICK_RECORD_VERSION`]).
+         */
         WheelMsg: {
             /**
              * Format: double
-             * @description Aligning torque felt at the wheel, N·m.
+             * @description Aligning torque felt at the wheel in the tick's last substep, N·m.
              */
             align_torque_nm: number;
             /**
@@ -1697,12 +2018,12 @@ export interface components {
             angle_rad: number;
             /**
              * Format: double
-             * @description Guidance (motor) torque in the last substep, N·m.
+             * @description Guidance (motor) torque in the tick's last substep, N·m.
              */
             guidance_torque_nm: number;
             /**
              * Format: double
-             * @description Hand torque in the last substep, N·m.
+             * @description Hand torque in the tick's last substep, N·m.
              */
             hand_torque_nm: number;
             /**

@@ -1,7 +1,9 @@
-//! Session list and detail calls.
+//! Session list and detail calls, and a session's served geometry (course,
+//! cones in hit-event order, car): the browser draws what the server says
+//! and never re-derives it.
 
 import { api, ApiError, errorText } from './client';
-import type { SessionInfo } from './types';
+import type { Geometry, SessionInfo } from './types';
 
 export interface SessionFilter {
   trainee?: string;
@@ -28,6 +30,23 @@ export function listSessions(f: SessionFilter = {}, signal?: AbortSignal): Promi
 
 export function getSession(id: string): Promise<SessionInfo> {
   return api<SessionInfo>(`/api/sessions/${encodeURIComponent(id)}`);
+}
+
+/** Geometry already served for a session (it never changes for a session). */
+const geometries = new Map<string, Geometry>();
+
+/** Keeps geometry the server sent with another response (the 201 of `POST /api/sessions`). */
+export function rememberGeometry(id: string, g: Geometry): void {
+  geometries.set(id, g);
+}
+
+/** What to draw for a session: from an earlier response if there was one, else `GET /api/sessions/{id}/geometry`. */
+export async function getGeometry(id: string): Promise<Geometry> {
+  const known = geometries.get(id);
+  if (known) return known;
+  const g = await api<Geometry>(`/api/sessions/${encodeURIComponent(id)}/geometry`);
+  geometries.set(id, g);
+  return g;
 }
 
 /**

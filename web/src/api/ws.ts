@@ -1,9 +1,13 @@
-//! A WebSocket that reconnects with exponential backoff and reports its
-//! state for the connection badge. Messages are parsed JSON; an `error`
-//! frame from the server is surfaced like any other message so the page can
-//! show it in words.
+//! A session's WebSocket: reconnects with exponential backoff, reports its
+//! state for the connection badge, and hands each server frame (`ServerMsg`)
+//! to the page's handler for its `type`: every page must handle every kind
+//! (`state`, `status`, `meta`, `summary`, `error`), so a new kind in the
+//! schema is a type error until it does. A frame that is not JSON reaches
+//! the `error` handler like a server `error` frame, so the page can show it
+//! in words.
 
 import { backoffDelay } from '../lib/backoff';
+import type { ServerMsg } from './types';
 
 export type ConnState =
   | { kind: 'connecting'; attempt: number }
@@ -11,9 +15,20 @@ export type ConnState =
   | { kind: 'waiting'; attempt: number; retry_in_ms: number; reason: string }
   | { kind: 'closed'; reason: string };
 
+/** One handler per kind of server frame. */
+export type ServerMsgHandlers = { [K in ServerMsg['type']]: (msg: Extract<ServerMsg, { type: K }>) => void };
+
+/** Calls the handler for a parsed frame's `type`; frames of a kind this build does not know are ignored. */
+export function dispatchServerMsg(raw: unknown, on: ServerMsgHandlers): void {
+  if (typeof raw !== 'object' || raw === null) return;
+  const type = (raw as { type?: unknown }).type;
+  if (typeof type !== 'string' || !Object.hasOwn(on, type)) return;
+  (on[type as ServerMsg['type']] as (msg: ServerMsg) => void)(raw as ServerMsg);
+}
+
 export interface SocketOptions {
-  /** Called with every parsed message. */
-  onMessage: (msg: unknown) => void;
+  /** Handlers of the server's frames, by `type`. */
+  messages: ServerMsgHandlers;
   onState: (s: ConnState) => void;
   /** Called after every (re)connect, e.g. to resend the current state. */
   onOpen?: () => void;
@@ -84,10 +99,10 @@ export class ReconnectingSocket {
       try {
         msg = JSON.parse(ev.data);
       } catch {
-        this.o.onMessage({ type: 'error', code: 'bad_frame', message: 'The server sent a frame that is not JSON' });
+        this.o.messages.error({ type: 'error', code: 'bad_frame', message: 'The server sent a frame that is not JSON' });
         return;
       }
-      this.o.onMessage(msg);
+      dispatchServerMsg(msg, this.o.messages);
     };
     ws.onclose = (ev) => {
       if (this.ws !== ws || this.stopped) return;

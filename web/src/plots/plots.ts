@@ -1,10 +1,11 @@
 //! uPlot charts of a session: the path through the cone sets (paper
 //! Figs. 9–10), driver vs expert steering (Fig. 8), speed (Fig. 11),
 //! guidance torque and authority; events are drawn as markers on every time
-//! axis.
+//! axis. The path chart draws the session's served `Geometry` (road, cone
+//! sets, and the cones indexed like `cone_hit` events).
 
 import uPlot from 'uplot';
-import { courseCones, type CourseDef } from '../lib/course';
+import type { Geometry } from '../api/types';
 import type { TimedEvent, TraceColumns } from '../lib/trace';
 import { eventLabel, forwardPath } from '../lib/trace';
 
@@ -107,11 +108,11 @@ export function timeChart(
 }
 
 /** The path from above: y (left) against x (along the course), with the road, cone sets and hit cones; one line per attempt (a reset starts one). */
-export function pathChart(el: HTMLElement, course: CourseDef, cols: TraceColumns, runs: ReadonlyArray<[number, number]>, hitCones: ReadonlySet<number>): Chart {
+export function pathChart(el: HTMLElement, geometry: Geometry, cols: TraceColumns, runs: ReadonlyArray<[number, number]>, hitCones: ReadonlySet<number>): Chart {
   const paths = (runs.length ? runs : [[0, 0] as [number, number]]).map(([a, b]) => forwardPath(cols.x_m.slice(a, b), cols.y_m.slice(a, b)));
   const data: uPlot.AlignedData = paths.length === 1 ? [paths[0]![0], paths[0]![1]] : uPlot.join(paths.map(([xs, ys]) => [xs, ys] as uPlot.AlignedData));
   const PALETTE = [COLORS.driver, '#d2a8ff', '#f0b429', '#3fb950', '#ff7b72'];
-  const cones = courseCones(course);
+  const { course, cones } = geometry;
   const road = course.road;
   const drawCourse: uPlot.Plugin = {
     hooks: {

@@ -2,39 +2,31 @@
 //! (hit ones marked), start and finish lines, the car's recent path and the
 //! car itself with its front wheels turned. Course x (forward) points up the
 //! screen and y (left) to the left, so the picture matches the driver's
-//! view of left and right.
+//! view of left and right. Everything drawn comes from the session's served
+//! `Geometry`: the cones where the server puts them (indexed like `cone_hit`
+//! events) and the car's own dimensions.
 
-import { courseCones, type Cone, type CourseDef, DEFAULT_CONE_RADIUS_M } from '../lib/course';
+import type { Geometry } from '../api/types';
 import type { Pose } from '../lib/interp';
 import { ctx2d, fitCanvas } from './canvas';
-
-export interface CarGeometry {
-  length_m: number;
-  width_m: number;
-  /** CG to front axle, m. */
-  lf_m: number;
-  /** CG to rear axle, m. */
-  lr_m: number;
-}
-
-/** DESIGN.md physics defaults. */
-export const DEFAULT_CAR: CarGeometry = { length_m: 4.5, width_m: 1.8, lf_m: 1.2, lr_m: 1.5 };
 
 const TRAIL_POINTS = 600;
 
 export class SceneRenderer {
   private readonly ctx: CanvasRenderingContext2D;
-  private readonly cones: Cone[];
   private readonly hit = new Set<number>();
   private trail: Array<[number, number]> = [];
 
   constructor(
     private readonly canvas: HTMLCanvasElement,
-    private readonly course: CourseDef,
-    private readonly car: CarGeometry = DEFAULT_CAR,
+    private geometry: Geometry,
   ) {
     this.ctx = ctx2d(canvas);
-    this.cones = courseCones(course);
+  }
+
+  /** The session's geometry as the server sent it again (the WebSocket's `meta` frame). */
+  setGeometry(g: Geometry): void {
+    this.geometry = g;
   }
 
   markHit(cone: number): void {
@@ -54,7 +46,7 @@ export class SceneRenderer {
     const { w, h, dpr } = fitCanvas(this.canvas);
     const c = this.ctx;
     c.setTransform(dpr, 0, 0, dpr, 0, 0);
-    const course = this.course;
+    const { course, cones } = this.geometry;
     const p: Pose = pose ?? {
       x_m: course.start.x_m,
       y_m: course.start.y_m,
@@ -142,9 +134,9 @@ export class SceneRenderer {
       c.fillText(`${s.name} · pass ${s.pass}`, sx((s.y_min_m + s.y_max_m) / 2), sy(s.x_start_m) + 16);
     });
 
-    // Cones.
-    const cr = Math.max(2.5, (course.cone_radius_m ?? DEFAULT_CONE_RADIUS_M) * scale * 1.6);
-    this.cones.forEach((cone, i) => {
+    // Cones (the served course always carries its cone radius; a marker never shrinks below 2.5 px).
+    const cr = Math.max(2.5, (course.cone_radius_m ?? 0) * scale * 1.6);
+    cones.forEach((cone, i) => {
       const X = sx(cone.y_m);
       const Y = sy(cone.x_m);
       if (Y < -10 || Y > h + 10) return;
@@ -172,8 +164,12 @@ export class SceneRenderer {
   }
 
   private drawCar(c: CanvasRenderingContext2D, X: number, Y: number, heading: number, delta: number, scale: number): void {
-    const g = this.car;
-    const overhang = (g.length_m - g.lf_m - g.lr_m) / 2;
+    const g = this.geometry.car;
+    const lf = g.cg_to_front_axle_m;
+    const lr = g.cg_to_rear_axle_m;
+    // Body from front bumper to rear bumper, in metres ahead of / behind the CG.
+    const front = lf + g.front_overhang_m;
+    const rear = g.length_m - front;
     c.save();
     c.translate(X, Y);
     // Course heading 0 points up the screen; CCW (left) is CCW on screen.
@@ -189,15 +185,13 @@ export class SceneRenderer {
       c.restore();
     };
     const half = g.width_m / 2;
-    wheel(g.lf_m, half - 0.1, delta);
-    wheel(g.lf_m, -half + 0.1, delta);
-    wheel(-g.lr_m, half - 0.1, 0);
-    wheel(-g.lr_m, -half + 0.1, 0);
+    wheel(lf, half - 0.1, delta);
+    wheel(lf, -half + 0.1, delta);
+    wheel(-lr, half - 0.1, 0);
+    wheel(-lr, -half + 0.1, 0);
     c.fillStyle = '#1f6feb';
     c.strokeStyle = '#fff';
     c.lineWidth = 0.08;
-    const front = g.lf_m + overhang;
-    const rear = g.lr_m + overhang;
     c.beginPath();
     c.roundRect(-half, -front, g.width_m, front + rear, 0.35);
     c.fill();

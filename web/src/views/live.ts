@@ -1,11 +1,12 @@
 //! Watching a running session as a viewer: the same scene, wheel widget and
 //! HUD as the driver sees, read-only, from the viewer WebSocket (latest
-//! frame only).
+//! frame only). The scene draws the session's served geometry
+//! (`GET /api/sessions/{id}/geometry`, refreshed by the WebSocket's `meta`
+//! frame).
 
 import { errorText, wsUrl } from '../api/client';
-import { resolveCourse } from '../api/courses';
-import { getSession, sessionGone } from '../api/sessions';
-import type { ServerMsg, TickRecord } from '../api/types';
+import { getGeometry, getSession, sessionGone } from '../api/sessions';
+import type { Geometry, SessionInfo, TickRecord } from '../api/types';
 import { ReconnectingSocket, connLabel } from '../api/ws';
 import { h, errorBox } from '../lib/dom';
 import { FrameInterpolator } from '../lib/interp';
@@ -19,14 +20,14 @@ import { eventLabel } from '../lib/trace';
 
 export async function livePage(root: HTMLElement, params: Record<string, string>): Promise<Cleanup | void> {
   const id = params.id ?? '';
-  let info;
+  let info: SessionInfo;
+  let geometry: Geometry;
   try {
-    info = await getSession(id);
+    [info, geometry] = await Promise.all([getSession(id), getGeometry(id)]);
   } catch (e) {
     root.append(h('h1', null, 'Live'), errorBox(`Could not open session ${id}: ${errorText(e)}`));
     return;
   }
-  const course = await resolveCourse(info.course, info.settings);
   const torqueMax = torqueMaxOf(info.settings);
   const sceneCanvas = h('canvas', { class: 'scene' });
   const wheelCanvas = h('canvas', { class: 'wheel-canvas', style: 'cursor:default' });
@@ -46,7 +47,7 @@ export async function livePage(root: HTMLElement, params: Record<string, string>
     ),
   );
   hud.setBanner(null);
-  const scene = new SceneRenderer(sceneCanvas, course);
+  const scene = new SceneRenderer(sceneCanvas, geometry);
   const wheel = new WheelRenderer(wheelCanvas);
   const interp = new FrameInterpolator(0.066);
   let latest: TickRecord | null = null;
@@ -66,9 +67,8 @@ export async function livePage(root: HTMLElement, params: Record<string, string>
         });
       }
     },
-    onMessage: (raw) => {
-      const m = raw as ServerMsg;
-      if (m.type === 'state') {
+    messages: {
+      state: (m) => {
         if (latest && m.tick.time_s < latest.time_s) scene.reset();
         latest = m.tick;
         interp.push(m.tick.time_s, poseOf(m.tick), performance.now());
@@ -79,17 +79,21 @@ export async function livePage(root: HTMLElement, params: Record<string, string>
         }
         hud.update({ speed_mps: m.tick.car.speed_mps, speed_command_mps: m.tick.input.speed_command_mps, lap_time_s: m.lap_time_s, cones_hit: m.cones_hit, authority: m.tick.authority });
         status.textContent = m.session_state;
-      } else if (m.type === 'status') {
+      },
+      status: (m) => {
         status.textContent = m.session_state + (m.reason ? ` (${m.reason})` : '');
-      } else if (m.type === 'summary') {
+      },
+      meta: (m) => scene.setGeometry(m.geometry),
+      summary: () => {
         status.className = 'badge';
         status.textContent = 'finished';
         hud.setBanner('Finished', 'the review is ready');
         over = true;
         sock.close('session finished');
-      } else if (m.type === 'error') {
+      },
+      error: (m) => {
         msgs.replaceChildren(errorBox(`Server: ${m.message} (${m.code})`));
-      }
+      },
     },
   });
   let raf = 0;

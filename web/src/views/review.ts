@@ -1,11 +1,13 @@
 //! The review of one session: settings, metrics table, events, and uPlot
 //! charts of the path through the cone sets, steering (driver vs expert),
 //! speed, guidance torque and authority; a download link for the MCAP file.
+//! The path chart draws the geometry recorded with the session (in the
+//! trace, else `GET /api/sessions/{id}/geometry`); without one (a recording
+//! that lost its meta record) the rest of the review still shows.
 
 import { api, errorText, withToken } from '../api/client';
-import { resolveCourse } from '../api/courses';
-import { getSession } from '../api/sessions';
-import type { SessionInfo, SummaryRecord, Trace } from '../api/types';
+import { getGeometry, getSession } from '../api/sessions';
+import type { Geometry, SessionInfo, SummaryRecord, Trace } from '../api/types';
 import { h, errorBox, formatDateTime } from '../lib/dom';
 import { attempts, columns, eventLabel, timedEvents } from '../lib/trace';
 import { degFromRad, fmt, formatLapTime, kmhFromMps } from '../lib/units';
@@ -63,9 +65,9 @@ export async function reviewPage(root: HTMLElement, params: Record<string, strin
     root.replaceChildren(h('h1', null, 'Review'), errorBox(`Could not load session ${id}: ${errorText(e)}`), h('p', null, h('a', { href: '#/sessions' }, 'Back to the sessions')));
     return;
   }
+  // The recording's own geometry (it may have been a custom course).
+  const geometry: Geometry | null = trace.geometry ?? (await getGeometry(id).catch(() => null));
   root.replaceChildren();
-  // The recording carries its course inline (it may have been a custom one).
-  const course = trace.meta?.course ?? (await resolveCourse(info.course, info.settings));
   const summary = info.summary ?? trace.summary ?? null;
   const cols = columns(trace.ticks);
   const events = timedEvents(trace.ticks, trace.events);
@@ -106,7 +108,8 @@ export async function reviewPage(root: HTMLElement, params: Record<string, strin
 
   const charts: Chart[] = [];
   const runs = attempts(trace.ticks);
-  charts.push(pathChart(pathEl, course, cols, runs, hits));
+  if (geometry) charts.push(pathChart(pathEl, geometry, cols, runs, hits));
+  else pathEl.append(h('p', { class: 'muted' }, 'The server has no course geometry for this recording, so the path cannot be drawn.'));
   charts.push(timeChart(steerEl, cols.t_s, [
     { label: 'driver (wheel), °', values: cols.wheel_deg, stroke: COLORS.driver },
     { label: 'expert, °', values: cols.expert_deg, stroke: COLORS.expert },

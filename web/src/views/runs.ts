@@ -5,7 +5,7 @@
 
 import { api, errorText } from '../api/client';
 import { listCourses } from '../api/courses';
-import type { BatchSummary, CreateRunBody, RunInfo, RunStarted, TrialResult } from '../api/types';
+import type { BatchSummary, CreateRunBody, DriverChoice, ExpertChoice, GuidanceChoice, RunInfo, RunStarted, TrialResult } from '../api/types';
 import { h, setChildren, errorBox } from '../lib/dom';
 import { fmt } from '../lib/units';
 import { go, type Cleanup } from '../router';
@@ -16,22 +16,25 @@ export interface RunChoices {
   course: string;
   trials: number;
   mode: 'autopilot' | 'trainee';
-  driver: string;
-  guidance: 'fixed' | 'fading' | 'off';
+  driver: DriverChoice;
+  guidance: GuidanceChoice;
   speed: 'random' | 'constant';
   kmh: number;
   seed: number;
-  expert: string;
+  expert: ExpertChoice;
 }
 
 /** Who gives θd: the shipped CNN or a synthetic expert. */
-export const EXPERTS: Array<[string, string]> = [
+export const EXPERTS: Array<[ExpertChoice, string]> = [
   ['cnn', 'CNN (shipped model)'],
   ['d1', 'synthetic expert d1'],
   ['d2', 'synthetic expert d2'],
   ['d3', 'synthetic expert d3'],
   ['d4', 'synthetic expert d4'],
 ];
+
+/** Simulated trainees of a run. */
+const DRIVERS: DriverChoice[] = ['novice', 'd1', 'd2', 'd3', 'd4'];
 
 export function runBody(c: RunChoices): CreateRunBody {
   const body: CreateRunBody = {
@@ -114,7 +117,7 @@ export async function runsPage(root: HTMLElement): Promise<Cleanup | void> {
   const course = h('select', { name: 'course' });
   const trials = h('input', { type: 'number', name: 'trials', min: 1, max: 200, value: 3 });
   const mode = h('select', { name: 'mode' }, h('option', { value: 'autopilot' }, 'autopilot (CNN + PD, hands off)'), h('option', { value: 'trainee' }, 'simulated trainee with guidance'));
-  const driver = h('select', { name: 'driver' }, ...['novice', 'd1', 'd2', 'd3', 'd4'].map((d) => h('option', { value: d }, d)));
+  const driver = h('select', { name: 'driver' }, ...DRIVERS.map((d) => h('option', { value: d }, d)));
   const guidance = h('select', { name: 'guidance' }, ...['fading', 'fixed', 'off'].map((g) => h('option', { value: g }, g)));
   const speed = h('select', { name: 'speed' }, h('option', { value: 'random' }, 'random profiles 15–60 km/h'), h('option', { value: 'constant' }, 'constant'));
   const kmh = h('input', { type: 'number', name: 'kmh', min: 5, max: 80, value: 40 });
@@ -143,7 +146,7 @@ export async function runsPage(root: HTMLElement): Promise<Cleanup | void> {
           try {
             const r = await api<RunStarted>('/api/runs', {
               method: 'POST',
-              body: runBody({ course: course.value, trials: Number(trials.value), mode: mode.value as RunChoices['mode'], driver: driver.value, guidance: guidance.value as RunChoices['guidance'], speed: speed.value as RunChoices['speed'], kmh: Number(kmh.value), seed: Number(seed.value), expert: expert.value }),
+              body: runBody({ course: course.value, trials: Number(trials.value), mode: mode.value as RunChoices['mode'], driver: driver.value as DriverChoice, guidance: guidance.value as RunChoices['guidance'], speed: speed.value as RunChoices['speed'], kmh: Number(kmh.value), seed: Number(seed.value), expert: expert.value as ExpertChoice }),
             });
             go(`/runs/${r.id}`);
           } catch (err) {

@@ -1,6 +1,7 @@
 //! The numbers over the scene: speed, lap time, cone hits, mode, authority,
 //! and the session state banner.
 
+import type { Mode, SessionSettings } from '../../api/types';
 import { h } from '../../lib/dom';
 import { degFromRad, fmt, formatLapTime, kmhFromMps } from '../../lib/units';
 
@@ -85,7 +86,7 @@ export function wheelLegend(): HTMLElement {
 }
 
 /** "trainee · fading": the session mode and, when there is guidance, its kind. */
-export function modeLabel(info: { mode: string; settings?: unknown }): string {
-  const kind = (info.settings as { guidance?: { mode?: { kind?: unknown } } } | null)?.guidance?.mode?.kind;
-  return typeof kind === 'string' && info.mode !== 'demo' ? `${info.mode} · ${kind}` : info.mode;
+export function modeLabel(info: { mode: Mode; settings: SessionSettings }): string {
+  const kind = info.settings.guidance.mode?.kind;
+  return kind && info.mode !== 'demo' ? `${info.mode} · ${kind}` : info.mode;
 }

@@ -1,14 +1,14 @@
 //! Driving a session: the followed top-down scene, the wheel widget, the
 //! HUD; keyboard, pointer and gamepad input sent at 30 Hz over the session's
 //! WebSocket; rumble scaled to the guidance torque; start/pause/reset/finish
-//! and the end-of-run summary.
+//! and the end-of-run summary. The scene draws the session's served geometry
+//! (kept from the create response, else `GET /api/sessions/{id}/geometry`,
+//! and refreshed by the WebSocket's `meta` frame).
 
-import { api, errorText, wsUrl } from '../../api/client';
-import { sessionGone } from '../../api/sessions';
-import { resolveCourse } from '../../api/courses';
-import type { ClientMsg, Event as RunEvent, ServerMsg, SessionInfo, SummaryRecord, TickRecord } from '../../api/types';
+import { errorText, wsUrl } from '../../api/client';
+import { getGeometry, getSession, sessionGone } from '../../api/sessions';
+import type { ClientMsg, Event as RunEvent, Geometry, SessionInfo, SessionSettings, SummaryRecord, TickRecord } from '../../api/types';
 import { ReconnectingSocket, connLabel, type ConnState } from '../../api/ws';
-import type { CourseDef } from '../../lib/course';
 import { h, errorBox } from '../../lib/dom';
 import { rumbleFor } from '../../lib/haptics';
 import { DriverControls } from '../../lib/input';
@@ -33,7 +33,7 @@ const PAUSE_REASONS: Record<string, string> = {
 
 /** Input is sent every control tick. */
 const INPUT_PERIOD_MS = 1000 / 30;
-/** Default torque limit (DESIGN.md) when the settings do not say. */
+/** Default torque limit (DESIGN.md) if the resolved guidance had no envelope. */
 const DEFAULT_TORQUE_MAX_NM = 3;
 
 export function poseOf(t: TickRecord): Pose {
@@ -49,15 +49,18 @@ export function poseOf(t: TickRecord): Pose {
   };
 }
 
-export function torqueMaxOf(settings: unknown): number {
-  const v = (settings as { guidance?: { envelope?: { torque_max_nm?: unknown } } } | null)?.guidance?.envelope?.torque_max_nm;
-  return typeof v === 'number' && v > 0 ? v : DEFAULT_TORQUE_MAX_NM;
+/** The guidance torque limit in force, N·m (for the wheel widget's scale and the rumble). */
+export function torqueMaxOf(settings: SessionSettings): number {
+  return settings.guidance.envelope?.torque_max_nm ?? DEFAULT_TORQUE_MAX_NM;
 }
 
 export async function sessionView(root: HTMLElement, id: string): Promise<Cleanup | void> {
+  // Asked for at once: it is needed as soon as the session turns out to be live.
+  const geometryP = getGeometry(id);
+  geometryP.catch(() => undefined);
   let info: SessionInfo;
   try {
-    info = await api<SessionInfo>(`/api/sessions/${encodeURIComponent(id)}`);
+    info = await getSession(id);
   } catch (e) {
     root.append(h('h1', null, 'Drive'), errorBox(`Could not open session ${id}: ${errorText(e)}`), h('p', null, h('a', { href: '#/drive' }, 'Set up a new session')));
     return;
@@ -66,9 +69,9 @@ export async function sessionView(root: HTMLElement, id: string): Promise<Cleanu
     root.append(h('h1', null, 'Drive'), h('p', null, `This session is ${info.state}. `, h('a', { href: `#/sessions/${id}` }, 'Open its review'), ' or ', h('a', { href: '#/drive' }, 'drive a new one'), '.'));
     return;
   }
-  let course: CourseDef;
+  let geometry: Geometry;
   try {
-    course = await resolveCourse(info.course, info.settings);
+    geometry = await geometryP;
   } catch (e) {
     root.append(errorBox(`Could not load the course: ${errorText(e)}`));
     return;
@@ -115,7 +118,7 @@ export async function sessionView(root: HTMLElement, id: string): Promise<Cleanu
     messages,
   );
 
-  const scene = new SceneRenderer(sceneCanvas, course);
+  const scene = new SceneRenderer(sceneCanvas, geometry);
   const wheel = new WheelRenderer(wheelCanvas);
   const interp = new FrameInterpolator();
   const controls = new DriverControls();
@@ -170,31 +173,20 @@ export async function sessionView(root: HTMLElement, id: string): Promise<Cleanu
       // restart ends live sessions, and retrying would never help.
       if (s.kind === 'waiting' && (s.attempt === 1 || s.attempt % 3 === 0) && !ended) void checkStillLive();
     },
-    onMessage: (raw: unknown) => {
-      const msg = raw as ServerMsg;
-      switch (msg.type) {
-        case 'state': {
-          const t = msg.tick;
-          if (latest && t.time_s < latest.time_s) scene.reset(); // reset: time went back
-          latest = t;
-          interp.push(t.time_s, poseOf(t), performance.now());
-          onEvents(t.events);
-          hud.update({ speed_mps: t.car.speed_mps, speed_command_mps: t.input.speed_command_mps, lap_time_s: msg.lap_time_s, cones_hit: msg.cones_hit, authority: t.authority });
-          if (msg.session_state !== sessionState) setState(msg.session_state);
-          break;
-        }
-        case 'status':
-          setState(msg.session_state, msg.reason);
-          break;
-        case 'summary':
-          onSummary(msg.summary);
-          break;
-        case 'error':
-          say(`Server: ${msg.message} (${msg.code})`);
-          break;
-        default:
-          break;
-      }
+    messages: {
+      state: (msg) => {
+        const t = msg.tick;
+        if (latest && t.time_s < latest.time_s) scene.reset(); // reset: time went back
+        latest = t;
+        interp.push(t.time_s, poseOf(t), performance.now());
+        onEvents(t.events);
+        hud.update({ speed_mps: t.car.speed_mps, speed_command_mps: t.input.speed_command_mps, lap_time_s: msg.lap_time_s, cones_hit: msg.cones_hit, authority: t.authority });
+        if (msg.session_state !== sessionState) setState(msg.session_state);
+      },
+      status: (msg) => setState(msg.session_state, msg.reason),
+      meta: (msg) => scene.setGeometry(msg.geometry),
+      summary: (msg) => onSummary(msg.summary),
+      error: (msg) => say(`Server: ${msg.message} (${msg.code})`),
     },
   });
 

@@ -1,9 +1,11 @@
 //! The session form: trainee, course, guidance, speed control. Creating the
-//! session (`POST /api/sessions`) leads to the drive view.
+//! session (`POST /api/sessions`) leads to the drive view, which draws the
+//! geometry that came with the create response.
 
 import { api, errorText } from '../../api/client';
 import { listCourses } from '../../api/courses';
-import type { CreateSessionBody, CreateSessionResponse } from '../../api/types';
+import { rememberGeometry } from '../../api/sessions';
+import type { CreateSessionBody, CreateSessionResponse, ExpertChoice } from '../../api/types';
 import { currentUser, isInstructor } from '../../app';
 import { h, errorBox } from '../../lib/dom';
 import { go } from '../../router';
@@ -17,7 +19,7 @@ export interface SessionChoices {
   speed: 'pedals' | 'constant' | 'random';
   kmh: number;
   seed: number;
-  expert: string;
+  expert: ExpertChoice;
 }
 
 /** The `POST /api/sessions` body for the form's choices. */
@@ -72,9 +74,10 @@ export async function setupView(root: HTMLElement): Promise<() => void> {
             speed: speed.value as SessionChoices['speed'],
             kmh: Number(kmh.value),
             seed: Number(seed.value),
-            expert: expert.value,
+            expert: expert.value as ExpertChoice,
           });
           const created = await api<CreateSessionResponse>('/api/sessions', { method: 'POST', body });
+          rememberGeometry(created.id, created.geometry);
           go(`/drive/${created.id}`);
         } catch (e) {
           msg.append(errorBox(`Could not create the session: ${errorText(e)}`));
