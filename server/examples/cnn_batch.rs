@@ -1,32 +1,40 @@
-//! Per-sample cost of CNN inference in tract at several batch sizes.
+//! Per-sample cost of the CNN through the server's batcher
+//! (`CnnBatcher`, tract's batch-2-to-32 plans) at several batch sizes,
+//! with the server's plan settings and with tract's defaults, side by side.
+//!
+//! `cargo run --release --example cnn_batch -- models/expert.onnx`
 use std::time::Instant;
-use tract_onnx::prelude::*;
 
-fn main() -> TractResult<()> {
+use drivecoach::expert::cnn::CnnModel;
+use drivecoach::expert::features::FeatureMatrix;
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
     let path = std::env::args()
         .nth(1)
         .unwrap_or_else(|| "models/expert.onnx".into());
-    for n in [1usize, 2, 4, 8, 16, 32, 64, 128] {
-        let plan = tract_onnx::onnx()
-            .model_for_path(&path)?
-            .with_input_fact(0, f32::fact([n, 1, 5, 7]).into())?
-            .into_optimized()?
-            .into_runnable()?;
-        let mut state = plan.spawn()?;
-        let x = Tensor::zero::<f32>(&[n, 1, 5, 7])?;
-        let runs = (20_000 / n).max(200);
-        for _ in 0..runs / 10 {
-            state.run(tvec!(x.clone().into()))?;
+    let tuned = CnnModel::load(&path)?;
+    let untuned = CnnModel::load_untuned(&path)?;
+    let m: FeatureMatrix = [[0.1; 7]; 5];
+    println!("batch   tuned µs/sample   tract defaults µs/sample");
+    for n in [1usize, 2, 4, 8, 16, 32] {
+        let input = vec![m; n];
+        let mut per = Vec::new();
+        for model in [&tuned, &untuned] {
+            let mut b = model.batcher();
+            let mut out = Vec::with_capacity(n);
+            let runs = (20_000 / n).max(200);
+            for _ in 0..runs / 10 {
+                out.clear();
+                b.infer(&input, &mut out);
+            }
+            let t = Instant::now();
+            for _ in 0..runs {
+                out.clear();
+                b.infer(&input, &mut out);
+            }
+            per.push(t.elapsed().as_secs_f64() / (runs * n) as f64 * 1e6);
         }
-        let t = Instant::now();
-        for _ in 0..runs {
-            state.run(tvec!(x.clone().into()))?;
-        }
-        let per_batch = t.elapsed().as_secs_f64() / runs as f64 * 1e6;
-        println!(
-            "batch {n:4}: {per_batch:9.1} µs/batch {:7.1} µs/sample",
-            per_batch / n as f64
-        );
+        println!("{n:5}   {:17.1}   {:24.1}", per[0], per[1]);
     }
     Ok(())
 }

@@ -72,12 +72,15 @@ async fn http(url: &str, method: &str, path: &str, body: &str) -> Result<String,
     Ok(body.to_owned())
 }
 
-/// Cumulative (le, count) buckets of the lateness histogram.
-async fn lateness(url: &str) -> Result<Vec<(f64, f64)>, BoxError> {
+/// Cumulative (le, count) buckets of a lateness histogram (`tick` for a
+/// tick's start, `tick_done` for its frame going out; a server without the
+/// latter gives none).
+async fn lateness(url: &str, name: &str) -> Result<Vec<(f64, f64)>, BoxError> {
     let text = http(url, "GET", "/metrics", "").await?;
+    let prefix = format!("drivecoach_{name}_lateness_seconds_bucket{{le=\"");
     let mut buckets = Vec::new();
     for line in text.lines() {
-        if let Some(rest) = line.strip_prefix("drivecoach_tick_lateness_seconds_bucket{le=\"") {
+        if let Some(rest) = line.strip_prefix(prefix.as_str()) {
             let (le, count) = rest.split_once("\"} ").ok_or("bad bucket line")?;
             let le = if le == "+Inf" {
                 f64::INFINITY
@@ -188,12 +191,16 @@ async fn main() -> Result<(), BoxError> {
     }
     let created_s = start.elapsed().as_secs_f64();
     tokio::time::sleep(warmup).await;
-    let h0 = lateness(&a.url).await?;
+    let h0 = lateness(&a.url, "tick").await?;
+    let d0 = lateness(&a.url, "tick_done").await?;
     let (cpu0, _) = proc_usage(a.pid)?;
+    let (own0, _) = proc_usage(std::process::id())?;
     let t0 = Instant::now();
     tokio::time::sleep(Duration::from_secs(a.seconds)).await;
-    let h1 = lateness(&a.url).await?;
+    let h1 = lateness(&a.url, "tick").await?;
+    let d1 = lateness(&a.url, "tick_done").await?;
     let (cpu1, rss1) = proc_usage(a.pid)?;
+    let (own1, _) = proc_usage(std::process::id())?;
     let dt = t0.elapsed().as_secs_f64();
     let mut frames = 0u64;
     let mut failed = 0usize;
@@ -212,11 +219,14 @@ async fn main() -> Result<(), BoxError> {
             }
         }
     }
-    let delta: Vec<(f64, f64)> = h1
-        .iter()
-        .zip(&h0)
-        .map(|(&(le, c1), &(_, c0))| (le, c1 - c0))
-        .collect();
+    let diff = |h1: &[(f64, f64)], h0: &[(f64, f64)]| -> Vec<(f64, f64)> {
+        h1.iter()
+            .zip(h0)
+            .map(|(&(le, c1), &(_, c0))| (le, c1 - c0))
+            .collect()
+    };
+    let delta = diff(&h1, &h0);
+    let done = diff(&d1, &d0);
     let n = a.sessions as f64;
     let cpu = (cpu1 - cpu0) / dt;
     let wall = stop.duration_since(start).as_secs_f64();
@@ -230,10 +240,21 @@ async fn main() -> Result<(), BoxError> {
         1e3 * quantile(&delta, 0.99),
         delta.last().map_or(0.0, |b| b.1)
     );
+    if !done.is_empty() {
+        println!(
+            "frame out      p50 {:.3} ms  p99 {:.3} ms  (deadline to the tick's frame sent)",
+            1e3 * quantile(&done, 0.5),
+            1e3 * quantile(&done, 0.99),
+        );
+    }
     println!(
         "server CPU  {:.1} % of one core total, {:.3} % per session",
         100.0 * cpu,
         100.0 * cpu / n
+    );
+    println!(
+        "client CPU  {:.1} % of one core (this process, on the same machine)",
+        100.0 * (own1 - own0) / dt
     );
     println!(
         "server RSS  {:.1} MiB total, {:.2} MiB idle, {:.3} MiB per session",

@@ -7,10 +7,11 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use drivecoach::api::index::Index;
-use drivecoach::api::live::{Ended, LiveSession, Notice, run_loop};
+use drivecoach::api::live::{Ended, LiveSession, Notice, Shell};
 use drivecoach::api::metrics::Metrics;
 use drivecoach::api::protocol::{ControlCommand, ServerMsg, SessionState};
 use drivecoach::api::settings::CreateSession;
+use drivecoach::api::slots::Slots;
 use drivecoach::api::ws::{ConnRole, WsIn, WsOut, serve_connection};
 use drivecoach::recording::reader::read_topic;
 use drivecoach::recording::store::{SessionId, Store};
@@ -64,9 +65,27 @@ fn rig(initial_speed_mps: f64) -> Rig {
         drivecoach::session::messages::Geometry::of(&parsed.spec.course, &parsed.spec.plant);
     let (live, channels) = LiveSession::new(id, "tess".into(), geometry);
     let origin = Instant::now();
-    let task = tokio::spawn(run_loop(
-        id, machine, writer, channels, index, metrics, origin,
-    ));
+    let shell = Shell::new(
+        id,
+        machine,
+        writer,
+        channels,
+        index,
+        Arc::clone(&metrics),
+        origin,
+    );
+    let slots = Slots::new(1, metrics);
+    let (done, ended) = tokio::sync::oneshot::channel();
+    slots.add(
+        shell,
+        Box::new(move |e| {
+            let _ = done.send(e);
+        }),
+    );
+    let task = tokio::spawn(async move {
+        let _slots = slots;
+        ended.await.unwrap_or_else(|e| panic!("{e}"))
+    });
     Rig {
         live,
         task,

@@ -10,12 +10,12 @@ use std::sync::{Arc, Mutex};
 
 use tokio::time::Instant;
 use tokio_util::sync::CancellationToken;
-use tokio_util::task::TaskTracker;
 
 use super::error::ApiError;
 use super::index::Index;
-use super::live::{LiveSession, LoopChannels, run_loop};
+use super::live::{LiveSession, LoopChannels, Shell};
 use super::metrics::Metrics;
+use super::slots::{SLOTS, Slots};
 use crate::recording::store::SessionId;
 use crate::recording::writer::RecordingWriter;
 use crate::session::machine::{Command, LiveMachine};
@@ -24,8 +24,8 @@ use crate::session::machine::{Command, LiveMachine};
 #[derive(Debug)]
 pub struct Hub {
     sessions: Mutex<HashMap<SessionId, Arc<LiveSession>>>,
-    /// The session loops (shutdown waits for all of them).
-    loops: TaskTracker,
+    /// The clocks that tick the sessions (shutdown waits for every session).
+    slots: Slots,
     /// Cancelled when the server shuts down.
     closing: CancellationToken,
     max: usize,
@@ -33,11 +33,11 @@ pub struct Hub {
 
 impl Hub {
     /// A hub for at most `max` live sessions, closing when `closing` is
-    /// cancelled.
-    pub fn new(max: usize, closing: CancellationToken) -> Self {
+    /// cancelled. Must be made inside the runtime (its slots are tasks).
+    pub fn new(max: usize, closing: CancellationToken, metrics: Arc<Metrics>) -> Self {
         Self {
             sessions: Mutex::new(HashMap::new()),
-            loops: TaskTracker::new(),
+            slots: Slots::new(SLOTS, metrics),
             closing,
             max,
         }
@@ -74,8 +74,8 @@ impl Hub {
         Ok(())
     }
 
-    /// Spawn the loop of a session whose handle and channels were made by
-    /// [`LiveSession::new`].
+    /// Start a session whose handle and channels were made by
+    /// [`LiveSession::new`]: it joins a slot.
     pub fn start(
         self: &Arc<Self>,
         live: Arc<LiveSession>,
@@ -88,33 +88,33 @@ impl Hub {
         let id = live.id;
         self.map().insert(id, live);
         metrics.sessions_live.inc();
+        let shell = Shell::new(
+            id,
+            machine,
+            writer,
+            channels,
+            index,
+            Arc::clone(&metrics),
+            Instant::now(),
+        );
         let hub = Arc::clone(self);
-        self.loops.spawn(async move {
-            let origin = Instant::now();
-            run_loop(
-                id,
-                machine,
-                writer,
-                channels,
-                index,
-                Arc::clone(&metrics),
-                origin,
-            )
-            .await;
-            hub.map().remove(&id);
-            metrics.sessions_live.dec();
-        });
+        self.slots.add(
+            shell,
+            Box::new(move |_| {
+                hub.map().remove(&id);
+                metrics.sessions_live.dec();
+            }),
+        );
     }
 
     /// Refuse new sessions, end every live one, wait until all loops (and
     /// so all recordings) are finished.
     pub async fn shutdown(&self) {
         self.closing.cancel();
-        self.loops.close();
         let live: Vec<Arc<LiveSession>> = self.map().values().cloned().collect();
         for s in &live {
             s.send(Command::Shutdown).await;
         }
-        self.loops.wait().await;
+        self.slots.wait().await;
     }
 }

@@ -1,17 +1,10 @@
-//! A live session's task: the shell around its [`LiveMachine`]. It owns
-//! the 30 Hz tokio interval and the clock, the channels connections use
-//! (commands in; the latest state frame out through a `watch`, so a slow
-//! viewer skips frames and never slows the loop; ordered notices through a
-//! `broadcast`), the recording writer, the Prometheus counters and the
-//! log. It turns each [`Output`] into I/O: a tick is encoded once and the
-//! same JSON goes to the clients' frame and to the recording.
-//!
-//! Missed ticks are *skipped* (`MissedTickBehavior::Skip`): after a stall
-//! the loop resumes on the original 30 Hz grid instead of bursting through
-//! the missed ticks back to back — a burst would make the car jump under
-//! the driver's hands and delay input handling further. The simulation
-//! just runs slower for the stalled moment (its time is the tick count);
-//! skipped ticks are counted in `drivecoach_ticks_skipped`.
+//! A live session's shell around its [`LiveMachine`]: the handle
+//! connections use (commands in through a queue; the latest state frame
+//! out through a `watch`, so a slow viewer skips frames and never slows the
+//! session; ordered notices through a `broadcast`), the recording writer,
+//! the Prometheus counters and the log. It turns each [`Output`] into I/O:
+//! a tick is encoded once and the same JSON goes to the clients' frame and
+//! to the recording. The clock that ticks it is its slot's (`slots`).
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -19,7 +12,7 @@ use std::time::Duration;
 
 use axum::extract::ws::Utf8Bytes;
 use tokio::sync::{broadcast, mpsc, watch};
-use tokio::time::{Instant, MissedTickBehavior};
+use tokio::time::Instant;
 
 use super::index::Index;
 use super::metrics::Metrics;
@@ -173,22 +166,99 @@ pub struct Ended {
     pub recording_bytes: Option<u64>,
 }
 
-/// The shell's side of one session: the machine, the recording writer,
-/// the counters, and what it has told the clients.
-struct Shell {
-    id: SessionId,
-    machine: LiveMachine,
+/// The shell's side of one session: the machine, its channels, the
+/// recording writer, the counters.
+pub struct Shell {
+    /// Id.
+    pub id: SessionId,
+    /// The lifecycle.
+    pub machine: LiveMachine,
+    ch: LoopChannels,
     writer: Option<RecordingWriter>,
     metrics: Arc<Metrics>,
+    index: Index,
+    /// The session's time origin (the watchdog's clock reads from it).
+    pub origin: Instant,
     limit_hits_seen: u64,
-    out: Vec<Output>,
-    ended: Option<(SessionState, &'static str, SummaryRecord, Option<u64>)>,
+    /// Outputs not yet carried out.
+    pub out: Vec<Output>,
+}
+
+impl std::fmt::Debug for Shell {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Shell")
+            .field("id", &self.id)
+            .field("machine", &self.machine)
+            .finish_non_exhaustive()
+    }
+}
+
+/// What the machine's end said.
+#[derive(Debug)]
+pub struct EndInfo {
+    state: SessionState,
+    reason: &'static str,
+    time: crate::sim::time::SimTime,
+    summary: SummaryRecord,
+    completed: bool,
+}
+
+/// How a session's end is to be carried out (recording finished, clients
+/// told, index updated), off the tick path.
+#[derive(Debug)]
+pub struct Ending {
+    /// The session.
+    pub shell: Box<Shell>,
+    /// Its end.
+    pub info: EndInfo,
 }
 
 impl Shell {
-    /// Carry out what the machine asked for: encode, send, record, count, log.
-    async fn apply(&mut self, ch: &LoopChannels) {
+    /// A session's shell, its time starting at `origin`.
+    pub fn new(
+        id: SessionId,
+        machine: LiveMachine,
+        writer: RecordingWriter,
+        ch: LoopChannels,
+        index: Index,
+        metrics: Arc<Metrics>,
+        origin: Instant,
+    ) -> Self {
+        Self {
+            id,
+            machine,
+            ch,
+            writer: Some(writer),
+            metrics,
+            index,
+            origin,
+            limit_hits_seen: 0,
+            out: Vec::with_capacity(8),
+        }
+    }
+
+    /// Hand the queued commands to the machine at `now` (never waits; a
+    /// closed queue means every handle is gone: the session ends).
+    pub fn take_commands(&mut self, now: Instant) {
+        let at = now - self.origin;
+        loop {
+            match self.ch.cmd.try_recv() {
+                Ok(cmd) => self.machine.command(cmd, at, &mut self.out),
+                Err(mpsc::error::TryRecvError::Empty) => break,
+                Err(mpsc::error::TryRecvError::Disconnected) => {
+                    self.machine.command(Command::Shutdown, at, &mut self.out);
+                    break;
+                }
+            }
+        }
+    }
+
+    /// Carry out what the machine asked for: encode (each tick once), send,
+    /// record, count, log. An end is returned, to be finished off the tick
+    /// path ([`Ending::finish`]).
+    pub fn apply(&mut self) -> Option<EndInfo> {
         let mut frame = None;
+        let mut end = None;
         for output in std::mem::take(&mut self.out) {
             match output {
                 Output::Tick {
@@ -229,39 +299,20 @@ impl Shell {
                     self.metrics.trip(trip.name());
                     tracing::warn!(session = %self.id, trip = trip.name(), "watchdog");
                 }
-                Output::Status(state, reason) => status(ch, state, reason),
+                Output::Status(state, reason) => status(&self.ch, state, reason),
                 Output::End {
                     state,
                     reason,
                     time,
                     summary,
                     completed,
-                } => {
-                    let (summary, bytes) = match self.writer.take() {
-                        Some(w) => match w.finish(time, (*summary).clone(), completed).await {
-                            Ok(f) => (f.summary, Some(f.bytes)),
-                            Err(e) => {
-                                tracing::error!(session = %self.id, "finishing the recording: {e}");
-                                (*summary, None)
-                            }
-                        },
-                        None => (*summary, None),
-                    };
-                    status(ch, state, reason);
-                    notify(
-                        ch,
-                        &ServerMsg::Summary {
-                            summary: summary.clone(),
-                        },
-                    );
-                    self.ended = Some((state, reason, summary, bytes));
-                }
+                } => end = Some((state, reason, time, *summary, completed)),
             }
         }
         let state = self.machine.state();
         // Receivers are woken for new frames only (state changes reach them
         // as notices); the state is updated for `GET` either way.
-        ch.snapshot.send_if_modified(|s| {
+        self.ch.snapshot.send_if_modified(|s| {
             s.state = state;
             match frame.take() {
                 Some(f) => {
@@ -271,17 +322,83 @@ impl Shell {
                 None => false,
             }
         });
+        end.map(|(state, reason, time, summary, completed)| EndInfo {
+            state,
+            reason,
+            time,
+            summary,
+            completed,
+        })
+    }
+}
+
+impl Ending {
+    /// Finish the recording (with the trial metrics), tell the clients
+    /// (status, then the summary), update the index; the session's handle
+    /// learns it is over when this returns.
+    pub async fn finish(self) -> Ended {
+        let Ending {
+            mut shell,
+            info:
+                EndInfo {
+                    state,
+                    reason,
+                    time,
+                    summary,
+                    completed,
+                },
+        } = self;
+        let id = shell.id;
+        let (summary, recording_bytes) = match shell.writer.take() {
+            Some(w) => match w.finish(time, summary.clone(), completed).await {
+                Ok(f) => (f.summary, Some(f.bytes)),
+                Err(e) => {
+                    tracing::error!(session = %id, "finishing the recording: {e}");
+                    (summary, None)
+                }
+            },
+            None => (summary, None),
+        };
+        status(&shell.ch, state, reason);
+        notify(
+            &shell.ch,
+            &ServerMsg::Summary {
+                summary: summary.clone(),
+            },
+        );
+        let row_summary = summary.clone();
+        let ix = shell.index.clone();
+        let stored = tokio::task::spawn_blocking(move || {
+            ix.finish(id, state, &row_summary, recording_bytes)
+        })
+        .await;
+        match stored {
+            Ok(Ok(())) => {}
+            Ok(Err(e)) => tracing::error!(session = %id, "indexing the finished session: {e}"),
+            Err(e) => tracing::error!(session = %id, "indexing the finished session: {e}"),
+        }
+        shell.ch.snapshot.send_if_modified(|s| {
+            s.state = state;
+            // Not a new frame: receivers learn of it when the sender drops.
+            s.ended = Some(reason);
+            false
+        });
+        tracing::info!(session = %id, state = state.name(), reason, ticks = summary.ticks, "session ended");
+        Ended {
+            state,
+            summary,
+            recording_bytes,
+        }
     }
 }
 
 /// The state frame around a tick's JSON (the tick is not encoded again).
 fn state_frame(state: SessionState, lap_time_s: f64, cones_hit: u32, tick_json: &str) -> Utf8Bytes {
-    let state = state.name();
     let lap =
         serde_json::Number::from_f64(lap_time_s).map_or_else(|| "0".to_owned(), |n| n.to_string());
     let mut frame = String::with_capacity(tick_json.len() + 96);
     frame.push_str(r#"{"type":"state","session_state":""#);
-    frame.push_str(state);
+    frame.push_str(state.name());
     frame.push_str(r#"","lap_time_s":"#);
     frame.push_str(&lap);
     frame.push_str(r#","cones_hit":"#);
@@ -308,74 +425,35 @@ fn notify(ch: &LoopChannels, msg: &ServerMsg) {
     let _ = ch.notices.send(Notice(encode(msg)));
 }
 
-/// Run a session until it ends; then the recording is finished and the
-/// index updated.
-pub async fn run_loop(
-    id: SessionId,
-    machine: LiveMachine,
-    writer: RecordingWriter,
-    mut ch: LoopChannels,
-    index: Index,
-    metrics: Arc<Metrics>,
-    origin: Instant,
-) -> Ended {
-    let mut interval = tokio::time::interval_at(origin + TICK_PERIOD, TICK_PERIOD);
-    interval.set_missed_tick_behavior(MissedTickBehavior::Skip);
-    let mut last_deadline: Option<Instant> = None;
-    let mut shell = Shell {
-        id,
-        machine,
-        writer: Some(writer),
-        metrics: Arc::clone(&metrics),
-        limit_hits_seen: 0,
-        out: Vec::with_capacity(8),
-        ended: None,
-    };
-    let (state, reason, summary, recording_bytes) = loop {
-        tokio::select! {
-            biased;
-            cmd = ch.cmd.recv() => {
-                let cmd = cmd.unwrap_or(Command::Shutdown);
-                shell.machine.command(cmd, origin.elapsed(), &mut shell.out);
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::session::messages::TickRecord;
+
+    /// The frame built around a tick's JSON is the `ServerMsg::State` the
+    /// protocol documents, field for field.
+    #[test]
+    fn the_state_frame_is_the_documented_message() {
+        let course = crate::sim::course::Course::default_slalom().unwrap_or_else(|e| panic!("{e}"));
+        let spec = crate::session::spec::SessionSpec::new(
+            crate::session::spec::Mode::Autopilot,
+            course,
+            crate::session::spec::ExpertChoice::D1,
+            3,
+        );
+        let mut session = spec.build(None).unwrap_or_else(|e| panic!("{e}"));
+        let tick: TickRecord = session.step();
+        let json = serde_json::to_string(&tick).unwrap_or_default();
+        let frame = state_frame(SessionState::Running, 1.25, 2, &json);
+        let parsed: ServerMsg = serde_json::from_str(&frame).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(
+            parsed,
+            ServerMsg::State {
+                session_state: SessionState::Running,
+                lap_time_s: 1.25,
+                cones_hit: 2,
+                tick,
             }
-            deadline = interval.tick() => {
-                let now = Instant::now();
-                metrics.tick_lateness.observe((now - deadline).as_secs_f64());
-                if let Some(last) = last_deadline {
-                    let periods = (deadline - last).as_nanos() / TICK_PERIOD.as_nanos().max(1);
-                    if periods > 1 {
-                        metrics.ticks_skipped.inc_by(periods as u64 - 1);
-                    }
-                }
-                last_deadline = Some(deadline);
-                shell.machine.tick(now - origin, &mut shell.out);
-            }
-        };
-        shell.apply(&ch).await;
-        if let Some(ended) = shell.ended.take() {
-            break ended;
-        }
-    };
-    let row_summary = summary.clone();
-    let ix = index.clone();
-    let stored =
-        tokio::task::spawn_blocking(move || ix.finish(id, state, &row_summary, recording_bytes))
-            .await;
-    match stored {
-        Ok(Ok(())) => {}
-        Ok(Err(e)) => tracing::error!(session = %id, "indexing the finished session: {e}"),
-        Err(e) => tracing::error!(session = %id, "indexing the finished session: {e}"),
-    }
-    ch.snapshot.send_if_modified(|s| {
-        s.state = state;
-        // Not a new frame: receivers learn of it when the sender drops.
-        s.ended = Some(reason);
-        false
-    });
-    tracing::info!(session = %id, state = state.name(), reason, ticks = summary.ticks, "session ended");
-    Ended {
-        state,
-        summary,
-        recording_bytes,
+        );
     }
 }

@@ -32,6 +32,9 @@ pub struct Metrics {
     pub ticks_skipped: Counter,
     /// How late each tick started after its deadline, s.
     pub tick_lateness: Histogram,
+    /// How late each tick's frame was out (sent to the clients, queued for
+    /// the recording) after its deadline, s.
+    pub tick_done_lateness: Histogram,
     /// Substeps in which the safety envelope limited the guidance torque.
     pub torque_limit_hits: Counter,
     /// Watchdog trips by kind.
@@ -59,6 +62,7 @@ impl Metrics {
             ticks: Counter::default(),
             ticks_skipped: Counter::default(),
             tick_lateness: Histogram::new(LATENESS_BUCKETS_S.iter().copied()),
+            tick_done_lateness: Histogram::new(LATENESS_BUCKETS_S.iter().copied()),
             torque_limit_hits: Counter::default(),
             watchdog_trips: Family::default(),
             ws_connections: Gauge::default(),
@@ -77,6 +81,11 @@ impl Metrics {
             "tick_lateness_seconds",
             "Delay between a tick's deadline and its start",
             m.tick_lateness.clone(),
+        );
+        registry.register(
+            "tick_done_lateness_seconds",
+            "Delay between a tick's deadline and its frame going out",
+            m.tick_done_lateness.clone(),
         );
         registry.register(
             "torque_limit_hits",

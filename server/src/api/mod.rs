@@ -26,6 +26,7 @@ pub mod recover;
 pub mod runs;
 pub mod sessions;
 pub mod settings;
+pub mod slots;
 pub mod ws;
 
 use std::path::{Path, PathBuf};
@@ -119,14 +120,19 @@ impl AppState {
             );
         }
         let closing = CancellationToken::new();
+        let metrics = Arc::new(Metrics::new());
         Ok(Self {
             auth: Arc::new(Auth::new(&config.auth)),
-            hub: Arc::new(Hub::new(config.limits.max_live_sessions, closing.clone())),
+            hub: Arc::new(Hub::new(
+                config.limits.max_live_sessions,
+                closing.clone(),
+                Arc::clone(&metrics),
+            )),
             runs: Arc::new(Runs::new(config.limits.run_workers, closing.clone())),
             config: Arc::new(config),
             store,
             index,
-            metrics: Arc::new(Metrics::new()),
+            metrics,
             model,
             ws_tasks: TaskTracker::new(),
             closing,

@@ -81,12 +81,15 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
         tracing::warn!(model = %args.model.display(), "no model file: synthetic experts only");
         None
     };
-    let state = AppState::open(&args.data_dir, config, model, Some(args.web_dir.clone()))
-        .with_context(|| format!("opening the data dir {}", args.data_dir.display()))?;
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .enable_all()
         .build()
         .context("starting the async runtime")?;
+    // The state starts the session slots' tasks: inside the runtime.
+    let entered = runtime.enter();
+    let state = AppState::open(&args.data_dir, config, model, Some(args.web_dir.clone()))
+        .with_context(|| format!("opening the data dir {}", args.data_dir.display()))?;
+    drop(entered);
     runtime.block_on(async move {
         let listener = tokio::net::TcpListener::bind(&args.addr)
             .await

@@ -1,8 +1,12 @@
 //! The recording writer of a live session: an OS thread that owns the MCAP
 //! [`Recorder`] and the partial file, fed through a bounded channel, so a
 //! slow disk never stalls the 30 Hz loop (the loop only `try_send`s; when
-//! the queue is full the message is dropped, counted and logged — data
-//! loss, so ERROR). On `Finish` it adds the trial metrics to the summary,
+//! the queue is full the batch is dropped, counted and logged — data
+//! loss, so ERROR). Messages go over in batches of [`BATCH_TICKS`] ticks:
+//! a wake-up of the writer thread per tick was the largest single cost of
+//! a live session (futex wake and wait, two context switches), and the
+//! recorder flushes its chunk once a second anyway, so a killed process
+//! loses what it lost before — the last second. On `Finish` it adds the trial metrics to the summary,
 //! finishes the file, syncs it and renames `<id>.mcap.partial` to
 //! `<id>.mcap`, then answers on a oneshot channel.
 
@@ -22,9 +26,13 @@ use crate::session::messages::{Event, MetaRecord, SummaryRecord, TickRecord};
 use crate::session::metrics::trial_metrics;
 use crate::sim::time::SimTime;
 
-/// Messages the writer may fall behind by: ten seconds of ticks. More
+/// Ticks sent to the writer at once: one second, the recorder's flush
+/// interval ([`super::recorder::FLUSH_EVERY_TICKS`]).
+pub const BATCH_TICKS: usize = 30;
+
+/// Batches the writer may fall behind by: ten seconds of ticks. More
 /// means the disk is failing, not slow, and memory must stay bounded.
-pub const WRITER_QUEUE: usize = 300;
+pub const WRITER_QUEUE: usize = 10;
 
 /// What the loop sends.
 #[derive(Debug)]
@@ -82,7 +90,10 @@ pub enum WriterError {
 /// The loop's end of the writer.
 #[derive(Debug)]
 pub struct RecordingWriter {
-    tx: Option<SyncSender<WriterMsg>>,
+    tx: Option<SyncSender<Vec<WriterMsg>>>,
+    /// Messages not yet sent, and how many of them are ticks.
+    pending: Vec<WriterMsg>,
+    pending_ticks: usize,
     /// Counts messages dropped because the writer fell behind (data lost).
     dropped_counter: Counter,
     dropped: u64,
@@ -104,7 +115,7 @@ impl RecordingWriter {
         let file = File::create(&path).map_err(io)?;
         let mut recorder = Recorder::new(BufWriter::new(file))?;
         recorder.meta(SimTime::default(), meta)?;
-        let (tx, rx) = sync_channel(WRITER_QUEUE);
+        let (tx, rx) = sync_channel::<Vec<WriterMsg>>(WRITER_QUEUE);
         let store = store.clone();
         std::thread::Builder::new()
             .name(format!("rec-{id}"))
@@ -112,19 +123,39 @@ impl RecordingWriter {
             .map_err(io)?;
         Ok(Self {
             tx: Some(tx),
+            pending: Vec::with_capacity(BATCH_TICKS + 4),
+            pending_ticks: 0,
             dropped_counter,
             dropped: 0,
         })
     }
 
     fn send(&mut self, msg: WriterMsg) {
+        if matches!(msg, WriterMsg::Tick(..)) {
+            self.pending_ticks += 1;
+        }
+        self.pending.push(msg);
+        if self.pending_ticks >= BATCH_TICKS {
+            self.flush();
+        }
+    }
+
+    /// Hand the pending messages to the writer thread.
+    fn flush(&mut self) {
+        self.pending_ticks = 0;
+        if self.pending.is_empty() {
+            return;
+        }
+        let batch = std::mem::replace(&mut self.pending, Vec::with_capacity(BATCH_TICKS + 4));
         let Some(tx) = &self.tx else { return };
-        match tx.try_send(msg) {
+        match tx.try_send(batch) {
             Ok(()) => {}
-            Err(TrySendError::Full(_)) => {
-                self.dropped += 1;
-                self.dropped_counter.inc();
-                if self.dropped.is_power_of_two() {
+            Err(TrySendError::Full(lost)) => {
+                self.dropped += lost.len() as u64;
+                self.dropped_counter.inc_by(lost.len() as u64);
+                let before = self.dropped - lost.len() as u64;
+                // Logged when the count passes a power of two: 1, 2, 4, …
+                if before.leading_zeros() != self.dropped.leading_zeros() {
                     tracing::error!(
                         dropped = self.dropped,
                         "recording writer is behind; messages dropped"
@@ -162,16 +193,17 @@ impl RecordingWriter {
         summary: SummaryRecord,
         completed: bool,
     ) -> Result<Finished, WriterError> {
+        let mut last = std::mem::take(&mut self.pending);
         let tx = self.tx.take().ok_or(WriterError::Gone)?;
         let (reply, answer) = oneshot::channel();
-        let msg = WriterMsg::Finish {
+        last.push(WriterMsg::Finish {
             time,
             summary: Box::new(summary),
             completed,
             reply,
-        };
+        });
         // The finish must not be dropped: a blocking send on a helper thread.
-        tokio::task::spawn_blocking(move || tx.send(msg))
+        tokio::task::spawn_blocking(move || tx.send(last))
             .await
             .map_err(|_| WriterError::Gone)?
             .map_err(|_| WriterError::Gone)?;
@@ -181,13 +213,13 @@ impl RecordingWriter {
 
 fn write_loop(
     mut recorder: Recorder<BufWriter<File>>,
-    rx: Receiver<WriterMsg>,
+    rx: Receiver<Vec<WriterMsg>>,
     store: Store,
     id: SessionId,
 ) {
     let mut ticks: Vec<TickRecord> = Vec::with_capacity(4096);
     let mut failed = false;
-    while let Ok(msg) = rx.recv() {
+    for msg in rx.iter().flatten() {
         let result = match msg {
             WriterMsg::Tick(time, tick, json) => {
                 let r = recorder.tick_encoded(time, &tick, json.as_bytes());

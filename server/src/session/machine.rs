@@ -18,6 +18,8 @@ use serde::{Deserialize, Serialize};
 use super::live::{DriverInput, Hold, Session};
 use super::messages::{Event, SummaryRecord, TickRecord};
 use super::watchdog::{Trip, Watchdog, WatchdogConfig};
+use crate::expert::ExpertError;
+use crate::expert::features::FeatureMatrix;
 use crate::sim::time::{SimTime, TICK_HZ};
 
 /// A live session ends by itself after this long driving, s: a
@@ -365,23 +367,41 @@ impl LiveMachine {
     /// One 30 Hz tick at time `now`: the watchdog, then (if the car moves)
     /// a simulation step; what it causes is appended to `out`.
     pub fn tick(&mut self, now: Duration, out: &mut Vec<Output>) {
+        if let TickStart::Stepping(_) = self.begin_tick(now, out) {
+            self.end_tick(None, out);
+        }
+    }
+
+    /// First half of a tick (a shell that batches the CNN over many
+    /// sessions calls this for all of them, infers once, then calls
+    /// [`LiveMachine::end_tick`] for each that is stepping).
+    pub fn begin_tick(&mut self, now: Duration, out: &mut Vec<Output>) -> TickStart {
         if self.state.is_over() {
-            return;
+            return TickStart::Idle;
         }
         let watching = self.expects_input && self.state == SessionState::Running;
         if let Some(t) = self.watchdog.poll(now, watching) {
             self.trip(t, out);
             if self.state.is_over() {
-                return;
+                return TickStart::Idle;
             }
         }
         let braking = self.session.hold() == Hold::Brake;
         let stepping =
             self.state == SessionState::Running || (self.state == SessionState::Paused && braking);
-        if !stepping {
-            return;
+        if stepping {
+            TickStart::Stepping(self.session.begin_tick())
+        } else {
+            TickStart::Idle
         }
-        let record = self.session.step();
+    }
+
+    /// Second half of a stepping tick: `cnn` is the answer to the matrix
+    /// [`LiveMachine::begin_tick`] returned (`None`: the session infers
+    /// itself).
+    pub fn end_tick(&mut self, cnn: Option<Result<f64, ExpertError>>, out: &mut Vec<Output>) {
+        let braking = self.session.hold() == Hold::Brake;
+        let record = self.session.end_tick(cnn);
         if braking && self.session.run().state().car.speed_mps.abs() < STOPPED_SPEED_MPS {
             self.session.set_hold(Hold::Free);
         }
@@ -399,6 +419,18 @@ impl LiveMachine {
             self.end(SessionState::Finished, "time_limit", out);
         }
     }
+}
+
+/// What the first half of a tick found.
+// The matrix (280 bytes) is moved once per tick into the CNN batch; boxing
+// it would cost an allocation per tick for no gain.
+#[allow(clippy::large_enum_variant)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum TickStart {
+    /// Nothing to step (not running, or a stopped pause).
+    Idle,
+    /// Stepping; the CNN's input if the session's expert is the CNN.
+    Stepping(Option<FeatureMatrix>),
 }
 
 #[cfg(test)]
