@@ -18,7 +18,7 @@ OUT="$DATA/server.out"
 printf '[limits]\nmax_live_sessions = %d\n' "$((SESSIONS + 16))" >"$DATA/config.toml"
 ulimit -n 8192 || true
 "$BIN" serve --addr 127.0.0.1:0 --data-dir "$DATA/sessions" --config "$DATA/config.toml" \
-  --web-dir "$DATA/none" >"$OUT" 2>"$DATA/server.log" &
+  --web-dir "$DATA/none" >"$OUT" 2>"${SERVER_LOG:-$DATA/server.log}" &
 PID=$!
 trap 'kill "$PID" 2>/dev/null || true; wait "$PID" 2>/dev/null || true; rm -rf "$DATA"' EXIT
 for _ in $(seq 100); do

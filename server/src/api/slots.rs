@@ -37,9 +37,13 @@ use crate::expert::features::FeatureMatrix;
 use crate::session::machine::TickStart;
 use crate::session::spec::ExpertSlot;
 
-/// Phases of the 30 Hz period: one slot every ≈ 1 ms, so at 500 sessions
-/// a slot holds about 16 — its CNN batch, and its share of the work.
-pub const SLOTS: usize = 32;
+/// Phases of the 30 Hz period: one slot every ≈ 2 ms, so at 500 sessions
+/// a slot holds about 31 — its CNN batch (tract's per-sample cost falls
+/// until a batch of about 8, then stays flat), and its share of the work
+/// (a slot of 31 sessions takes about 1.5 ms: the last frame of a slot is
+/// that late). Measured with `scripts/loadbench.sh`: 32 slots and 8 slots
+/// cost the same CPU per session; 8 made frames later.
+pub const SLOTS: usize = 16;
 
 /// What happens when a session has ended (the hub forgets it).
 pub type OnEnd = Box<dyn FnOnce(Ended) + Send>;
