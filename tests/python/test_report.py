@@ -1,7 +1,8 @@
 """The evaluation report through the CLI, on a small scale: the files are
 there, the figures are well-formed PNGs of the promised size, and the
-numbers in report.json agree with report.md and with `drivecoach run` on
-the same seeds (an independent path through the CLI)."""
+numbers in report.json agree with report.md. (That the report's trials are
+`drivecoach run`'s needs no test of its own any more: both parse into one
+`TrialPlan` and run on one executor.)"""
 
 import json
 import struct
@@ -21,10 +22,6 @@ def report(tmp_path_factory):
     r = run("report", "--out", str(out), *COUNTS)
     assert "wrote" in r.stdout
     return out, json.loads((out / "report.json").read_text()), (out / "report.md").read_text()
-
-
-def run_json(*args):
-    return json.loads(run("run", "--json", "--seed", "1", *args).stdout)
 
 
 def png_image(data: bytes):
@@ -111,24 +108,6 @@ def test_judgements_follow_from_the_numbers(report):
         smaller = sum(t["cnn"]["peak_wheel_angle_deg"] < t["experts"][i]["peak_wheel_angle_deg"] for t in s["traces"])
         assert e["cnn_peak_smaller"] == smaller
     assert s["claim_holds"] == (s["peaks_smaller"] and s["reversals_not_higher"] and s["cnn_clean"] == 3)
-
-
-def test_numbers_match_drivecoach_run_on_the_same_seeds(report):
-    _, r, _ = report
-    autopilot = run_json("--mode", "autopilot", "--trials", "6")
-    for mine, theirs in zip(r["paper"]["trials"], autopilot["trials"][:3]):
-        assert mine == theirs, "paper trial i is `drivecoach run` trial i"
-    for key in ("cone_free", "completed", "total_cones_hit", "success_rate", "mean_peak_wheel_angle_deg"):
-        assert r["many"][key] == pytest.approx(autopilot[key]), key
-    d2 = run_json("--mode", "demo", "--driver", "d2", "--trials", "3")
-    for trace, theirs in zip(r["smoothness"]["traces"], d2["trials"]):
-        mine = next(e for e in trace["experts"] if e["driver"] == "d2")
-        assert mine["peak_wheel_angle_deg"] == theirs["peak_wheel_angle_deg"]
-        assert mine["reversal_rate_per_min"] == theirs["reversal_rate_per_min"]
-    fading = run_json("--mode", "trainee", "--driver", "novice", "--guidance", "fading", "--trials", "2")
-    mode = r["novice"]["modes"][2]
-    assert mode["total_cones_hit"] == fading["total_cones_hit"]
-    assert mode["mean_rms_error_vs_expert_deg"] == pytest.approx(fading["mean_rms_error_vs_expert_deg"])
 
 
 def test_bad_arguments_are_named(tmp_path):

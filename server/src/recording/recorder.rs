@@ -62,6 +62,14 @@ pub const SUMMARY_SCHEMA_NAME: &str = "drivecoach.Summary";
 pub fn recording_options() -> mcap::WriteOptions {
     mcap::WriteOptions::new()
         .compression(Some(mcap::Compression::Zstd))
+        // Level 1 and no helper threads: a live server writes hundreds of
+        // recordings at once, each a chunk of about 40 KB a second. The
+        // library's defaults (level 3, one compression thread per core per
+        // recording) made zstd the largest cost of a live session and
+        // spawned threads per recording; level 1 compresses these JSON
+        // chunks nearly as well.
+        .compression_level(1)
+        .compression_threads(0)
         .library(LIBRARY)
         .profile("")
         // Chunks are cut by our once-a-second flush; this is only a ceiling.
