@@ -32,7 +32,7 @@ use tokio_util::task::task_tracker::TaskTrackerToken;
 
 use super::live::{Ended, Ending, Shell, TICK_PERIOD};
 use super::metrics::Metrics;
-use crate::expert::cnn::CnnBatcher;
+use crate::expert::cnn::{CnnBatcher, CnnModel};
 use crate::expert::features::FeatureMatrix;
 use crate::session::machine::TickStart;
 use crate::session::spec::ExpertSlot;
@@ -88,7 +88,7 @@ impl Slots {
                     metrics: Arc::clone(&metrics),
                     sessions: sessions.clone(),
                     entries: Vec::new(),
-                    batcher: None,
+                    model: None,
                 };
                 tokio::spawn(slot.run());
                 SlotHandle { add, load }
@@ -134,7 +134,13 @@ struct Slot {
     metrics: Arc<Metrics>,
     sessions: TaskTracker,
     entries: Vec<Joined>,
-    batcher: Option<CnnBatcher>,
+    /// The CNN of this slot's sessions (the server loads one).
+    model: Option<Arc<CnnModel>>,
+}
+
+thread_local! {
+    /// The CNN batcher of this worker thread (plans' states and buffers).
+    static BATCHER: std::cell::RefCell<Option<CnnBatcher>> = const { std::cell::RefCell::new(None) };
 }
 
 impl Slot {
@@ -206,10 +212,10 @@ impl Slot {
                     TickStart::Idle => {}
                     TickStart::Stepping(None) => stepping.push(k),
                     TickStart::Stepping(Some(m)) => {
-                        if self.batcher.is_none()
+                        if self.model.is_none()
                             && let ExpertSlot::Cnn(r) = shell.machine.session().expert_slot()
                         {
-                            self.batcher = Some(r.model().batcher());
+                            self.model = Some(Arc::clone(r.model()));
                         }
                         matrices.push(m);
                         asking.push(k);
@@ -217,10 +223,19 @@ impl Slot {
                     }
                 }
             }
-            // One CNN call for the slot.
+            // One CNN call for the slot, on this worker thread's batcher:
+            // slots follow each other every 2 ms on a thread, so its plan
+            // buffers stay in cache (a batcher per slot was reused only
+            // every 33 ms and ran about twice as slow in the server).
             answers.clear();
-            if let Some(b) = self.batcher.as_mut().filter(|_| !matrices.is_empty()) {
-                b.infer(&matrices, &mut answers);
+            if let Some(model) = self.model.as_ref().filter(|_| !matrices.is_empty()) {
+                BATCHER.with_borrow_mut(|b| {
+                    let b = match b {
+                        Some(b) if Arc::ptr_eq(b.model(), model) => b,
+                        other => other.insert(model.batcher()),
+                    };
+                    b.infer(&matrices, &mut answers);
+                });
             }
             let mut answer = answers.drain(..);
             let mut asked = asking.iter().peekable();
