@@ -115,12 +115,15 @@ async def recv_json(ws, timeout=5):
     return json.loads(await asyncio.wait_for(ws.recv(), timeout))
 
 
-async def drive(ws, seconds, frames, start_k=0):
-    """Send input at 30 Hz for `seconds` while collecting server frames."""
+async def drive(ws, seconds, frames, start_k=0, sent=None):
+    """Send input at 30 Hz for `seconds` while collecting server frames
+    (`sent`, a list, gets the time of each input sent)."""
     k = start_k
     t0 = time.monotonic()
     while time.monotonic() - t0 < seconds:
         await ws.send(json.dumps({"type": "input", "hand_angle_rad": hand(k), "throttle": 0.6, "brake": 0}))
+        if sent is not None:
+            sent.append(time.monotonic())
         k += 1
         end = t0 + k / TICK_HZ
         while (left := end - time.monotonic()) > 0:
@@ -249,8 +252,11 @@ def test_watchdog_over_the_wire(server):
             await recv_json(ws)
             await ws.send(json.dumps({"type": "control", "command": "start"}))
             frames = []
-            k = await drive(ws, 1.0, frames)
-            t_stop = time.monotonic()
+            sent = []
+            k = await drive(ws, 1.0, frames, sent=sent)
+            # Silence counts from the last input sent (drive returns up to a
+            # tick after it).
+            t_stop = sent[-1]
             seen = []
             while (left := 1.5 - (time.monotonic() - t_stop)) > 0:
                 try:
@@ -261,8 +267,9 @@ def test_watchdog_over_the_wire(server):
                     seen.append((f["reason"], time.monotonic() - t_stop))
             reasons = [r for r, _ in seen]
             assert reasons[:2] == ["stale", "watchdog"], seen
-            # 100 ms and 500 ms, give or take a tick and the client's own delays.
-            assert 0.09 < seen[0][1] < 0.4 and 0.49 < seen[1][1] < 1.0, seen
+            # 100 ms and 500 ms after the last input, give or take a tick and
+            # the client's own delays; never before.
+            assert 0.099 < seen[0][1] < 0.4 and 0.499 < seen[1][1] < 1.0, seen
             frames = []
             await drive(ws, 0.5, frames, k)
             assert any(f["type"] == "status" and f["reason"] == "resumed" for f in frames)
