@@ -194,6 +194,14 @@ impl<W: Write + Seek> Recorder<W> {
         self.put(self.channels.event, topics::EVENT, time, event)
     }
 
+    /// End the current chunk and push it to the file (what is written is
+    /// then readable by another handle, e.g. [`super::reader::read_partial_ticks`]).
+    pub fn flush(&mut self) -> Result<(), RecordError> {
+        self.writer.flush()?;
+        self.ticks_since_flush = 0;
+        Ok(())
+    }
+
     /// The summary, then the MCAP summary section and footer.
     pub fn finish(mut self, time: SimTime, summary: &SummaryRecord) -> Result<W, RecordError> {
         self.put(self.channels.summary, topics::SUMMARY, time, summary)?;

@@ -19,6 +19,7 @@ use tokio::sync::oneshot;
 
 use prometheus_client::metrics::counter::Counter;
 
+use super::reader::read_partial_ticks;
 use super::recorder::{RecordError, Recorder};
 use super::store::{SessionId, Store};
 use crate::session::batch::with_metrics;
@@ -85,6 +86,9 @@ pub enum WriterError {
     /// The writer thread is gone.
     #[error("the recording writer stopped")]
     Gone,
+    /// The ticks could not be read back for the summary.
+    #[error("reading the recording back: {0}")]
+    Reread(#[from] super::reader::ReadError),
 }
 
 /// The loop's end of the writer.
@@ -217,18 +221,20 @@ fn write_loop(
     store: Store,
     id: SessionId,
 ) {
-    let mut ticks: Vec<TickRecord> = Vec::with_capacity(4096);
+    // The run's ticks are not kept here (memory would grow with the
+    // session): at the end they are read back from the file, from the
+    // first tick after the last reset.
+    let mut metrics_from: Option<u64> = Some(0);
     let mut failed = false;
     for msg in rx.iter().flatten() {
         let result = match msg {
             WriterMsg::Tick(time, tick, json) => {
-                let r = recorder.tick_encoded(time, &tick, json.as_bytes());
-                ticks.push(*tick);
-                r
+                metrics_from.get_or_insert(time.nanos());
+                recorder.tick_encoded(time, &tick, json.as_bytes())
             }
             WriterMsg::Event(time, event) => recorder.event(time, &event),
             WriterMsg::Reset => {
-                ticks.clear();
+                metrics_from = None;
                 Ok(())
             }
             WriterMsg::Finish {
@@ -237,7 +243,16 @@ fn write_loop(
                 completed,
                 reply,
             } => {
-                let summary = with_metrics(*summary, &trial_metrics(&ticks, completed));
+                let from = metrics_from.unwrap_or(u64::MAX);
+                let summary = match recorder.flush().map_err(WriterError::from).and_then(|()| {
+                    read_partial_ticks(&store.partial_path(id), from).map_err(WriterError::from)
+                }) {
+                    Ok(ticks) => with_metrics(*summary, &trial_metrics(&ticks, completed)),
+                    Err(e) => {
+                        tracing::error!(session = %id, "reading the ticks back for the summary: {e}");
+                        *summary
+                    }
+                };
                 // The receiver may be gone (shutdown timeout); the file is done anyway.
                 let _ = reply.send(finish(recorder, time, summary, &store, id));
                 return;
@@ -281,4 +296,56 @@ fn finish(
         path,
         bytes,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::session::metrics::TrialMetrics;
+    use crate::session::spec::{ExpertChoice, Mode, SessionSpec, SpeedSpec};
+    use crate::sim::course::Course;
+
+    /// The summary's metrics are those of the ticks since the last reset,
+    /// read back from the file (the writer keeps no ticks), equal to the
+    /// metrics of the same ticks computed directly.
+    #[tokio::test]
+    async fn the_summary_is_computed_from_the_ticks_since_the_last_reset() {
+        let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
+        let store = Store::open(dir.path()).unwrap_or_else(|e| panic!("{e}"));
+        let course = Course::default_slalom().unwrap_or_else(|e| panic!("{e}"));
+        let spec = SessionSpec {
+            speed: SpeedSpec::Constant { kmh: 30.0 },
+            ..SessionSpec::new(Mode::Autopilot, course, ExpertChoice::D1, 5)
+        };
+        let mut session = spec.build(None).unwrap_or_else(|e| panic!("{e}"));
+        let id = SessionId::new();
+        let mut w = RecordingWriter::start(&store, id, &session.meta(), Counter::default())
+            .unwrap_or_else(|e| panic!("{e}"));
+        let mut base = 0;
+        let mut after_reset = Vec::new();
+        for (run, n) in [(0, 75usize), (1, 100)] {
+            if run == 1 {
+                w.reset();
+                session.restart();
+            }
+            for _ in 0..n {
+                let t = session.step();
+                let json = serde_json::to_string(&t).unwrap_or_default();
+                if run == 1 {
+                    after_reset.push(t.clone());
+                }
+                w.tick(SimTime::from_ticks(base + t.tick), t, json);
+            }
+            base += n as u64 + 1;
+        }
+        let finished = w
+            .finish(session.run().state().time, session.summary(), false)
+            .await
+            .unwrap_or_else(|e| panic!("{e}"));
+        let expected = with_metrics(session.summary(), &trial_metrics(&after_reset, false));
+        assert_eq!(finished.summary, expected);
+        let m: TrialMetrics = crate::session::metrics::trial_metrics(&after_reset, false);
+        assert!((m.duration_s - 100.0 / 30.0).abs() < 1e-9);
+        assert!(finished.bytes > 0 && finished.path.exists());
+    }
 }
