@@ -194,13 +194,14 @@ pub enum TrialError {
     ShutDown,
 }
 
-fn plan_for(req: &CreateRun, has_model: bool) -> ApiResult<TrialPlan> {
+/// The run's plan and the name its course is listed under.
+fn plan_for(req: &CreateRun, has_model: bool) -> ApiResult<(TrialPlan, String)> {
     if !(1..=MAX_RUN_TRIALS).contains(&req.trials) {
         return Err(ApiError::BadRequest(format!(
             "trials must be 1 to {MAX_RUN_TRIALS}"
         )));
     }
-    let (course, _) = CourseChoice::resolve(req.course.as_ref())?;
+    let (course, course_name) = CourseChoice::resolve(req.course.as_ref())?;
     let driver = match req.mode {
         Mode::Autopilot => None,
         Mode::Demo => Some(req.driver.unwrap_or(DriverChoice::D1).into()),
@@ -219,10 +220,11 @@ fn plan_for(req: &CreateRun, has_model: bool) -> ApiResult<TrialPlan> {
     };
     spec.validate()
         .map_err(|e| ApiError::BadRequest(e.to_string()))?;
-    Ok(TrialPlan {
+    let plan = TrialPlan {
         spec,
         seed: req.seed.unwrap_or(1),
-    })
+    };
+    Ok((plan, course_name))
 }
 
 /// What a run's trials share.
@@ -382,11 +384,10 @@ pub async fn create(
     if state.runs.closing.is_cancelled() {
         return Err(ApiError::ShuttingDown);
     }
-    let plan = plan_for(&req, state.model.is_some())?;
+    let (plan, course) = plan_for(&req, state.model.is_some())?;
     if plan.spec.expert == Some(ExpertChoice::Cnn) && state.model.is_none() {
         return Err(ApiError::BadRequest(SpecError::NoModel.to_string()));
     }
-    let (_, course) = CourseChoice::resolve(req.course.as_ref())?;
     let id = SessionId::new();
     let trials = req.trials;
     let view = RunView {

@@ -25,7 +25,7 @@ use crate::recording::store::SessionId;
 use crate::recording::writer::RecordingWriter;
 use crate::session::machine::{LiveMachine, SessionState};
 use crate::session::messages::{Event, Geometry, MetaRecord, SummaryRecord, TickRecord, topics};
-use crate::session::spec::Mode;
+use crate::session::spec::{Mode, SpecError};
 
 /// Most sessions one listing returns.
 pub const MAX_LIST: u32 = 1000;
@@ -198,7 +198,11 @@ pub async fn create(
     let session = parsed
         .spec
         .build(state.model.as_ref())
-        .map_err(|e| ApiError::BadRequest(e.to_string()))?;
+        .map_err(|e| match e {
+            // The CNN's runner failing to start is the server's fault.
+            SpecError::Expert(e) => ApiError::internal(e),
+            other => ApiError::BadRequest(other.to_string()),
+        })?;
     let id = SessionId::new();
     let row = SessionRow {
         id,

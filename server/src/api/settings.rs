@@ -172,7 +172,8 @@ pub fn expert_or_default(asked: Option<ExpertChoice>, has_model: bool) -> Expert
 }
 
 impl CreateSession {
-    /// Parse into a spec for `caller_name`.
+    /// Parse into a spec for `caller_name` (names and the course checked;
+    /// the rest when the spec is built).
     pub fn parse(&self, caller_name: &str, has_model: bool) -> Result<Parsed, ApiError> {
         let trainee = self
             .trainee
@@ -207,8 +208,7 @@ impl CreateSession {
             plant: PlantParams::default(),
             label: Default::default(),
         };
-        spec.validate()
-            .map_err(|e| ApiError::BadRequest(e.to_string()))?;
+        // The spec is checked when it is built (`SessionSpec::build`).
         Ok(Parsed {
             spec,
             trainee,

@@ -124,12 +124,6 @@ pub fn rollout(
     done.pop().ok_or(SpecError::NoModel)
 }
 
-impl From<std::convert::Infallible> for SpecError {
-    fn from(never: std::convert::Infallible) -> Self {
-        match never {}
-    }
-}
-
 /// The manifest entry of a rollout; rollouts only ever train.
 pub fn entry(m: &Maneuver, index: usize, file: String) -> ManeuverEntry {
     let mut e = m.entry(index, file, Split::Train, 0);

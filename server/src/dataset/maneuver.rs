@@ -160,12 +160,6 @@ pub fn simulate_maneuver(
         .ok_or(StopReason::TimeLimit)
 }
 
-impl From<std::convert::Infallible> for StopReason {
-    fn from(never: std::convert::Infallible) -> Self {
-        match never {}
-    }
-}
-
 impl Maneuver {
     /// Write the whole maneuver to a recorder and finish it.
     pub fn record<W: Write + Seek>(&self, mut recorder: Recorder<W>) -> Result<W, RecordError> {

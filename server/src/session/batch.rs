@@ -78,6 +78,12 @@ pub enum StopReason {
     OffRoad,
 }
 
+impl From<Infallible> for StopReason {
+    fn from(never: Infallible) -> Self {
+        match never {}
+    }
+}
+
 /// Where a trial's ticks go as they are made (a recorder, or nowhere).
 pub trait TickSink: Send {
     /// What can go wrong.

@@ -3,6 +3,7 @@
 //! the one executor of batches of trials; metrics and the messages a
 //! session produces.
 //!
+//! - `choice`: the names (mode, guidance, expert, driver)
 //! - `spec`: [`spec::SessionSpec`] → [`live::Session`], [`spec::TrialPlan`]
 //! - `live`: [`live::Session::step`], pure
 //! - `machine`: the live lifecycle — commands and ticks in, outputs out
@@ -14,6 +15,7 @@
 //! and `guidance`.
 
 pub mod batch;
+pub mod choice;
 pub mod live;
 pub mod machine;
 pub mod messages;

@@ -18,11 +18,12 @@ use rand_chacha::ChaCha8Rng;
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
+pub use super::choice::{DriverChoice, ExpertChoice, GuidanceChoice, Mode};
 use super::live::{Pilot, Session, SpeedControl};
+use crate::expert::ExpertError;
 use crate::expert::cnn::{CnnModel, CnnRunner};
 use crate::expert::driver::{DriverParams, HumanDriver, LabelKind};
 use crate::expert::noise::OuNoise;
-use crate::expert::{ExpertError, styles};
 use crate::guidance::{AuthorityMode, FadingParams, Guidance, GuidanceConfig, GuidanceConfigError};
 use crate::sim::course::Course;
 use crate::sim::plant::PlantParams;
@@ -36,169 +37,6 @@ pub const MAX_TRIAL_S: f64 = 150.0;
 /// Highest initial speed of a pedal session, m/s (the top of the 15–60
 /// km/h band: a trainee starts no faster than the course is meant for).
 pub const MAX_INITIAL_SPEED_MPS: f64 = 60.0 / 3.6;
-
-/// Who drives.
-#[derive(
-    Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, JsonSchema, clap::ValueEnum,
-)]
-#[serde(rename_all = "snake_case")]
-pub enum Mode {
-    /// A person (or a simulated trainee) drives with guidance.
-    Trainee,
-    /// Hands off: the expert + PD guidance steer alone (the paper's trials).
-    Autopilot,
-    /// A synthetic expert drives without guidance.
-    Demo,
-}
-
-impl Mode {
-    /// The name as recorded and stored.
-    pub fn name(self) -> &'static str {
-        match self {
-            Mode::Trainee => "trainee",
-            Mode::Autopilot => "autopilot",
-            Mode::Demo => "demo",
-        }
-    }
-
-    /// The mode of a stored name.
-    pub fn parse(name: &str) -> Option<Self> {
-        [Mode::Trainee, Mode::Autopilot, Mode::Demo]
-            .into_iter()
-            .find(|m| m.name() == name)
-    }
-}
-
-/// How much guidance a trainee gets.
-#[derive(
-    Debug,
-    Clone,
-    Copy,
-    PartialEq,
-    Eq,
-    Hash,
-    Default,
-    Serialize,
-    Deserialize,
-    JsonSchema,
-    clap::ValueEnum,
-)]
-#[serde(rename_all = "snake_case")]
-pub enum GuidanceChoice {
-    /// No guidance torque.
-    Off,
-    /// A constant authority (1 unless given).
-    #[default]
-    Fixed,
-    /// Performance-based fading.
-    Fading,
-}
-
-impl GuidanceChoice {
-    /// Lower-case name for tables.
-    pub fn name(self) -> &'static str {
-        match self {
-            Self::Off => "off",
-            Self::Fixed => "fixed",
-            Self::Fading => "fading",
-        }
-    }
-}
-
-/// Who says which angle an expert would hold (θd).
-#[derive(
-    Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, JsonSchema, clap::ValueEnum,
-)]
-#[serde(rename_all = "snake_case")]
-pub enum ExpertChoice {
-    /// The shipped CNN (the server's or the command's `--model`).
-    Cnn,
-    /// Synthetic expert d1.
-    D1,
-    /// Synthetic expert d2.
-    D2,
-    /// Synthetic expert d3.
-    D3,
-    /// Synthetic expert d4.
-    D4,
-}
-
-impl ExpertChoice {
-    /// The synthetic expert, as a driver (`None` for the CNN).
-    pub fn driver(self) -> Option<DriverChoice> {
-        match self {
-            Self::Cnn => None,
-            Self::D1 => Some(DriverChoice::D1),
-            Self::D2 => Some(DriverChoice::D2),
-            Self::D3 => Some(DriverChoice::D3),
-            Self::D4 => Some(DriverChoice::D4),
-        }
-    }
-
-    /// Its name: `cnn`, `d1` … `d4`.
-    pub fn name(self) -> &'static str {
-        self.driver().map_or("cnn", DriverChoice::name)
-    }
-
-    /// The synthetic expert's parameters (`None` for the CNN).
-    pub fn synthetic(self) -> Option<DriverParams> {
-        self.driver().map(DriverChoice::params)
-    }
-}
-
-/// A simulated driver by name.
-#[derive(
-    Debug,
-    Clone,
-    Copy,
-    PartialEq,
-    Eq,
-    Hash,
-    Default,
-    Serialize,
-    Deserialize,
-    JsonSchema,
-    clap::ValueEnum,
-)]
-#[serde(rename_all = "snake_case")]
-pub enum DriverChoice {
-    /// The simulated novice.
-    #[default]
-    Novice,
-    /// Synthetic expert d1.
-    D1,
-    /// Synthetic expert d2.
-    D2,
-    /// Synthetic expert d3.
-    D3,
-    /// Synthetic expert d4.
-    D4,
-}
-
-impl DriverChoice {
-    /// Which synthetic expert it is (`None` for the novice).
-    fn expert_index(self) -> Option<usize> {
-        match self {
-            Self::Novice => None,
-            Self::D1 => Some(0),
-            Self::D2 => Some(1),
-            Self::D3 => Some(2),
-            Self::D4 => Some(3),
-        }
-    }
-
-    /// Its name: `novice`, `d1` … `d4`.
-    pub fn name(self) -> &'static str {
-        const EXPERTS: [&str; 4] = ["d1", "d2", "d3", "d4"];
-        self.expert_index().map_or("novice", |i| EXPERTS[i])
-    }
-
-    /// Its parameters.
-    pub fn params(self) -> DriverParams {
-        self.expert_index()
-            .map_or_else(styles::novice, styles::expert)
-    }
-}
 
 /// How the car's speed is set.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
@@ -392,6 +230,12 @@ pub enum SpecError {
     Expert(#[from] ExpertError),
 }
 
+impl From<std::convert::Infallible> for SpecError {
+    fn from(never: std::convert::Infallible) -> Self {
+        match never {}
+    }
+}
+
 impl SessionSpec {
     /// A spec with the defaults: the slalom's plant, guidance fixed, a
     /// random speed profile, the expert as label.
@@ -467,6 +311,12 @@ impl SessionSpec {
 
     /// Check everything but the expert's model.
     pub fn validate(&self) -> Result<(), SpecError> {
+        self.checked().map(|_| ())
+    }
+
+    /// The checks, once; what they produce (the guidance in force and the
+    /// speed control, a random profile drawn) is what `build` uses.
+    fn checked(&self) -> Result<(GuidanceConfig, SpeedControl), SpecError> {
         match (self.mode, &self.driver) {
             (Mode::Demo, None) => return Err(SpecError::DemoWithoutDriver),
             (Mode::Autopilot, Some(_)) => return Err(SpecError::AutopilotWithDriver),
@@ -478,15 +328,15 @@ impl SessionSpec {
         self.course
             .validate()
             .map_err(|e| SpecError::Course(e.to_string()))?;
-        self.guidance_config().validate()?;
-        self.speed_control()?;
-        Ok(())
+        let guidance = self.guidance_config();
+        guidance.validate()?;
+        Ok((guidance, self.speed_control()?))
     }
 
     /// The session at the start line. `cnn` is the loaded model, needed
     /// when the expert is [`ExpertChoice::Cnn`].
     pub fn build(&self, cnn: Option<&Arc<CnnModel>>) -> Result<Session, SpecError> {
-        self.validate()?;
+        let (guidance, speed) = self.checked()?;
         let expert = match self.expert {
             None => ExpertSlot::None,
             Some(ExpertChoice::Cnn) => {
@@ -512,8 +362,7 @@ impl SessionSpec {
                 LabelSlot::Passenger(Box::new(self.simulated(driver, 2).driver), *label)
             }
         };
-        let guidance = Guidance::new(self.guidance_config(), &self.plant)?;
-        let speed = self.speed_control()?;
+        let guidance = Guidance::new(guidance, &self.plant)?;
         Ok(Session::assemble(
             self.clone(),
             speed,
