@@ -2,8 +2,9 @@
 //! handed over as standard ONNX, run here with tract.
 //!
 //! The file is loaded and optimised once ([`CnnModel::load`]); the optimised
-//! plan is shared (`Arc`) by every session, and each session holds only its
-//! own small execution state ([`CnnExpert`]). The model is self-describing:
+//! plans are shared (`Arc`) by every session. A session holds a
+//! [`CnnRunner`] for its own answers; batch executors and the live slots
+//! infer many sessions at once through a [`CnnBatcher`]. The model is self-describing:
 //! its metadata must name the same features, units and permutations the
 //! server computes (`expert::features`), or it is refused with a message
 //! naming the field that differs. Input: the raw 5×7 matrix as
@@ -17,11 +18,10 @@ use std::sync::Arc;
 use tract_onnx::prelude::*;
 use tract_onnx::tract_core::knobs::KnobScope;
 
+use super::ExpertError;
 use super::features::{
     FEATURE_COUNT, FEATURE_NAMES, FEATURE_UNITS, FeatureMatrix, MATRIX_ROWS, PERMUTATIONS,
-    feature_matrix,
 };
-use super::{Expert, ExpertError, Observation};
 
 /// The model format this server understands.
 pub const EXPERT_FORMAT: &str = "drivecoach-expert/1";
@@ -417,33 +417,6 @@ impl CnnRunner {
 /// (README, Benchmarks); the arithmetic is the same, the outputs agree
 /// with the golden fixtures either way.
 pub const PLAN_KNOBS: &[(&str, &str)] = &[("TRACT_LAZY_IM2COL_MIN_KERNEL", "4")];
-
-/// The CNN as an [`Expert`].
-#[derive(Debug)]
-pub struct CnnExpert {
-    runner: CnnRunner,
-}
-
-impl CnnExpert {
-    /// An expert for one session.
-    pub fn new(model: &Arc<CnnModel>) -> Result<Self, ExpertError> {
-        Ok(Self {
-            runner: model.runner()?,
-        })
-    }
-}
-
-impl Expert for CnnExpert {
-    fn name(&self) -> String {
-        "cnn".to_owned()
-    }
-
-    fn reset(&mut self) {}
-
-    fn desired_wheel_angle_rad(&mut self, obs: &Observation<'_>) -> Result<f64, ExpertError> {
-        self.runner.infer(&feature_matrix(obs.features))
-    }
-}
 
 #[cfg(test)]
 mod tests {
