@@ -1,7 +1,7 @@
 // End-to-end, roles: the server runs with tokens. The app asks for a token,
 // says in words when it is wrong, shows a trainee only their own sessions
 // (and no delete), refuses another trainee's session, and shows an
-// instructor everything. The WebSocket carries the token too.
+// instructor everything. The WebSocket opens with a ticket, not the token.
 import { after, before, test } from 'node:test';
 import assert from 'node:assert/strict';
 import { mkdtempSync, rmSync, writeFileSync } from 'node:fs';
@@ -71,9 +71,14 @@ test('a trainee signs in with a token and sees only their own sessions', async (
   const refused = await page.waitForSelector('.error');
   assert.match(await refused.textContent(), /Could not load session/);
 
-  // Driving: the WebSocket carries the token and connects.
+  // Driving: the WebSocket opens with a single-use ticket; the token never goes into its URL.
+  const sockets = [];
+  page.on('websocket', (ws) => sockets.push(ws.url()));
   await page.goto(`${server.url}/#/drive/${ids.ana}`);
   await page.waitForSelector('.conn.open');
+  assert.equal(sockets.length, 1);
+  assert.match(sockets[0], /[?&]ticket=[0-9a-f]{64}$/);
+  assert.ok(!sockets[0].includes(TOKENS.ana), 'no token in the WebSocket URL');
   await page.screenshot({ path: join(outDir, 'trainee-drive.png') });
   await context.close();
 });

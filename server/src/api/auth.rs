@@ -1,19 +1,29 @@
-//! Who is calling: the bearer token (header, or `?token=` on WebSocket
-//! URLs, which browsers cannot give headers) looked up in constant time
-//! against every configured token, or the single local instructor when the
-//! server runs unauthenticated on one machine. Also the access rules that
-//! follow from a caller's role. Tokens are never logged.
+//! Who is calling: the bearer token of the `Authorization` header (the
+//! scheme matched case-insensitively, RFC 9110 §11.1) looked up in constant
+//! time against every configured token, or the single local instructor
+//! when the server runs unauthenticated on one machine. Plain REST routes
+//! take the header only; the WebSocket route, which browsers cannot give
+//! headers, also takes a short-lived single-use ticket
+//! ([`Tickets`], `POST /api/sessions/{id}/ws-ticket`) or `?token=`.
+//! Also the access rules that follow from a caller's role. Tokens and
+//! tickets are never logged.
+
+use std::collections::HashMap;
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
 
 use aide::OperationInput;
 use axum::extract::FromRequestParts;
+use axum::http::HeaderMap;
 use axum::http::request::Parts;
 use schemars::JsonSchema;
-use serde::{Deserialize, Serialize};
+use serde::Serialize;
 use subtle::{ConditionallySelectable, ConstantTimeEq};
 
 use super::AppState;
 use super::config::{AuthConfig, AuthMode, Role, TokenEntry};
 use super::error::ApiError;
+use crate::recording::store::SessionId;
 
 /// The name every caller has in local mode.
 pub const LOCAL_NAME: &str = "local";
@@ -88,30 +98,90 @@ impl Auth {
     }
 }
 
-#[derive(Deserialize)]
-struct TokenQuery {
-    token: Option<String>,
-}
-
-/// The token of a request: `Authorization: Bearer …`, else `?token=…`.
-pub fn presented_token(parts: &Parts) -> Option<String> {
-    if let Some(v) = parts.headers.get(axum::http::header::AUTHORIZATION) {
-        return v
-            .to_str()
-            .ok()
-            .and_then(|s| s.strip_prefix("Bearer "))
-            .map(|s| s.trim().to_owned());
-    }
-    axum::extract::Query::<TokenQuery>::try_from_uri(&parts.uri)
-        .ok()
-        .and_then(|q| q.0.token)
+/// The bearer token of `Authorization: <scheme> <token>`, the scheme
+/// `Bearer` in any case; `None` without the header or with another scheme.
+pub fn bearer_token(headers: &HeaderMap) -> Option<&str> {
+    let value = headers
+        .get(axum::http::header::AUTHORIZATION)?
+        .to_str()
+        .ok()?;
+    let (scheme, token) = value.trim_start().split_once(' ')?;
+    scheme
+        .eq_ignore_ascii_case("bearer")
+        .then(|| token.trim())
+        .filter(|t| !t.is_empty())
 }
 
 impl FromRequestParts<AppState> for Caller {
     type Rejection = ApiError;
 
     async fn from_request_parts(parts: &mut Parts, state: &AppState) -> Result<Self, ApiError> {
-        state.auth.identify(presented_token(parts).as_deref())
+        state.auth.identify(bearer_token(&parts.headers))
+    }
+}
+
+/// How long a WebSocket ticket is valid.
+pub const TICKET_TTL: Duration = Duration::from_secs(30);
+
+/// Most unused tickets held at once (each is a few hundred bytes).
+pub const MAX_TICKETS: usize = 4096;
+
+/// What a ticket stands for.
+#[derive(Debug, Clone)]
+struct Ticket {
+    caller: Caller,
+    session: SessionId,
+    expires: Instant,
+}
+
+/// Short-lived, single-use WebSocket tickets: a caller authenticated by its
+/// header asks for one for a session, then opens the socket with
+/// `?ticket=`, so a long-lived token never sits in a URL.
+#[derive(Debug, Default)]
+pub struct Tickets {
+    held: Mutex<HashMap<String, Ticket>>,
+}
+
+impl Tickets {
+    fn held(&self) -> std::sync::MutexGuard<'_, HashMap<String, Ticket>> {
+        self.held.lock().unwrap_or_else(|p| p.into_inner())
+    }
+
+    /// A new ticket for `caller` on `session`, valid for [`TICKET_TTL`].
+    pub fn issue(&self, caller: &Caller, session: SessionId) -> Result<String, ApiError> {
+        let now = Instant::now();
+        let mut held = self.held();
+        held.retain(|_, t| t.expires > now);
+        if held.len() >= MAX_TICKETS {
+            return Err(ApiError::QuotaExceeded {
+                message: format!("{MAX_TICKETS} WebSocket tickets are waiting to be used"),
+                retry_after_s: TICKET_TTL.as_secs(),
+            });
+        }
+        // Two v4 UUIDs: 244 random bits from the OS generator.
+        let ticket = format!(
+            "{}{}",
+            uuid::Uuid::new_v4().simple(),
+            uuid::Uuid::new_v4().simple()
+        );
+        held.insert(
+            ticket.clone(),
+            Ticket {
+                caller: caller.clone(),
+                session,
+                expires: now + TICKET_TTL,
+            },
+        );
+        Ok(ticket)
+    }
+
+    /// Use a ticket up: its caller, if it is unexpired and for `session`.
+    pub fn redeem(&self, ticket: &str, session: SessionId) -> Result<Caller, ApiError> {
+        let t = self.held().remove(ticket).ok_or(ApiError::Unauthorized)?;
+        if t.expires <= Instant::now() || t.session != session {
+            return Err(ApiError::Unauthorized);
+        }
+        Ok(t.caller)
     }
 }
 
@@ -163,6 +233,44 @@ mod tests {
                 "{bad:?}"
             );
         }
+    }
+
+    #[test]
+    fn the_bearer_scheme_is_matched_in_any_case() {
+        let with = |v: &str| {
+            let mut h = HeaderMap::new();
+            h.insert(
+                axum::http::header::AUTHORIZATION,
+                axum::http::HeaderValue::from_str(v).unwrap_or_else(|_| unreachable!()),
+            );
+            bearer_token(&h).map(str::to_owned)
+        };
+        for v in ["Bearer abc", "bearer abc", "BEARER  abc ", "BeArEr abc"] {
+            assert_eq!(with(v).as_deref(), Some("abc"), "{v}");
+        }
+        for v in ["Basic abc", "Bearer", "Bearer ", "Bearerabc", "abc"] {
+            assert_eq!(with(v), None, "{v}");
+        }
+        assert_eq!(bearer_token(&HeaderMap::new()), None);
+    }
+
+    #[test]
+    fn tickets_are_single_use_and_bound_to_their_session() {
+        let tickets = Tickets::default();
+        let tom = Caller {
+            name: "tom".into(),
+            role: Role::Trainee,
+        };
+        let (a, b) = (SessionId::new(), SessionId::new());
+        let t = tickets.issue(&tom, a).unwrap_or_default();
+        assert_eq!(t.len(), 64);
+        assert!(matches!(tickets.redeem(&t, b), Err(ApiError::Unauthorized)));
+        // A ticket tried on the wrong session is spent.
+        assert!(tickets.redeem(&t, a).is_err());
+        let t = tickets.issue(&tom, a).unwrap_or_default();
+        assert_eq!(tickets.redeem(&t, a).ok(), Some(tom.clone()));
+        assert!(tickets.redeem(&t, a).is_err(), "used twice");
+        assert!(tickets.redeem("", a).is_err());
     }
 
     #[test]

@@ -19,12 +19,19 @@
 //! max_live_sessions = 256
 //! run_workers = 1
 //! allowed_origins = ["http://localhost:5173"]
+//!
+//! [quotas]                   # per caller; see `api::quotas` (these are the defaults)
+//! live_sessions_per_trainee = 3
+//! runs_per_caller = 4        # queued and running
+//! trials_per_caller_per_hour = 5000
+//! min_free_disk_mib = 256    # new sessions and runs refused below it (0: off)
 //! ```
 
 use std::path::Path;
 
 use serde::Deserialize;
 
+use super::quotas::QuotaConfig;
 use crate::session::watchdog::{WatchdogConfig, WatchdogConfigError};
 
 /// Live sessions at once, by default. Each costs a 30 Hz loop, a writer
@@ -121,6 +128,8 @@ pub struct ServerConfig {
     pub watchdog: WatchdogConfig,
     /// Limits.
     pub limits: Limits,
+    /// Per-caller quotas and the disk floor.
+    pub quotas: QuotaConfig,
 }
 
 /// Why a configuration is refused.
@@ -173,6 +182,7 @@ impl ServerConfig {
     /// Check what serde cannot.
     pub fn validate(&self) -> Result<(), ConfigError> {
         self.watchdog.validate()?;
+        self.quotas.validate().map_err(ConfigError::Invalid)?;
         if self.auth.mode == AuthMode::Tokens && self.auth.tokens.is_empty() {
             return Err(ConfigError::Invalid(
                 "auth mode `tokens` needs at least one [[auth.tokens]] entry".into(),

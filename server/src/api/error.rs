@@ -47,6 +47,32 @@ pub enum ApiError {
     /// Too many live sessions.
     #[error("the server runs its maximum of {0} live sessions")]
     TooManySessions(usize),
+    /// A per-caller quota is used up; retry after the given seconds.
+    #[error("{message}")]
+    QuotaExceeded {
+        /// What was exceeded and its limit, in words.
+        message: String,
+        /// When trying again can succeed, seconds (`Retry-After`).
+        retry_after_s: u64,
+    },
+    /// The recording store is nearly full.
+    #[error(
+        "the recording store has {free_mib} MiB free, below its floor of {floor_mib} MiB: delete old sessions or add space"
+    )]
+    StoreFull {
+        /// Free space, MiB.
+        free_mib: u64,
+        /// The configured floor, MiB.
+        floor_mib: u64,
+    },
+    /// The route exists but not with this method.
+    #[error("{method} is not allowed on {path}")]
+    MethodNotAllowed {
+        /// The method used.
+        method: String,
+        /// The path.
+        path: String,
+    },
     /// The body is larger than the limit.
     #[error("request body larger than {0} bytes")]
     PayloadTooLarge(usize),
@@ -95,6 +121,9 @@ impl ApiError {
             ApiError::NotFound { .. } | ApiError::NoRoute(_) => "not_found",
             ApiError::Conflict(_) => "conflict",
             ApiError::TooManySessions(_) => "too_many_sessions",
+            ApiError::QuotaExceeded { .. } => "quota_exceeded",
+            ApiError::StoreFull { .. } => "store_full",
+            ApiError::MethodNotAllowed { .. } => "method_not_allowed",
             ApiError::PayloadTooLarge(_) => "payload_too_large",
             ApiError::ShuttingDown => "shutting_down",
             ApiError::Timeout => "timeout",
@@ -112,6 +141,9 @@ impl ApiError {
             ApiError::NotFound { .. } | ApiError::NoRoute(_) => StatusCode::NOT_FOUND,
             ApiError::Conflict(_) | ApiError::TooManySessions(_) => StatusCode::CONFLICT,
             ApiError::PayloadTooLarge(_) => StatusCode::PAYLOAD_TOO_LARGE,
+            ApiError::QuotaExceeded { .. } => StatusCode::TOO_MANY_REQUESTS,
+            ApiError::StoreFull { .. } => StatusCode::INSUFFICIENT_STORAGE,
+            ApiError::MethodNotAllowed { .. } => StatusCode::METHOD_NOT_ALLOWED,
             ApiError::ShuttingDown => StatusCode::SERVICE_UNAVAILABLE,
             ApiError::Timeout => StatusCode::REQUEST_TIMEOUT,
             ApiError::UpgradeRequired(_) => StatusCode::UPGRADE_REQUIRED,
@@ -170,7 +202,14 @@ impl IntoResponse for ApiError {
                 message: self.to_string(),
             },
         };
-        (status, Json(body)).into_response()
+        let mut res = (status, Json(body)).into_response();
+        if let ApiError::QuotaExceeded { retry_after_s, .. } = &self {
+            res.headers_mut().insert(
+                axum::http::header::RETRY_AFTER,
+                axum::http::HeaderValue::from(*retry_after_s),
+            );
+        }
+        res
     }
 }
 

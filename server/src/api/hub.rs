@@ -29,6 +29,76 @@ pub struct Hub {
     /// Cancelled when the server shuts down.
     closing: CancellationToken,
     max: usize,
+    /// Places admitted but not yet started, by owner.
+    pending: Mutex<HashMap<String, usize>>,
+}
+
+/// A place held for a session being set up (see [`Hub::admit`]).
+#[derive(Debug)]
+pub struct Admission {
+    hub: Arc<Hub>,
+    owner: String,
+    /// Still counted in `pending`.
+    held: bool,
+}
+
+impl Admission {
+    /// Start the admitted session, whose handle and channels were made by
+    /// [`LiveSession::new`]: it joins a slot.
+    pub fn start(
+        mut self,
+        live: Arc<LiveSession>,
+        machine: LiveMachine,
+        writer: RecordingWriter,
+        channels: LoopChannels,
+        index: Index,
+        metrics: Arc<Metrics>,
+    ) {
+        let id = live.id;
+        {
+            let hub = Arc::clone(&self.hub);
+            let mut map = hub.map();
+            map.insert(id, live);
+            // The place is in the map now; release the hold in the same step.
+            self.release();
+        }
+        metrics.sessions_live.inc();
+        let shell = Shell::new(
+            id,
+            machine,
+            writer,
+            channels,
+            index,
+            Arc::clone(&metrics),
+            Instant::now(),
+        );
+        let hub = Arc::clone(&self.hub);
+        self.hub.slots.add(
+            shell,
+            Box::new(move |_| {
+                hub.map().remove(&id);
+                metrics.sessions_live.dec();
+            }),
+        );
+    }
+
+    fn release(&mut self) {
+        if std::mem::take(&mut self.held) {
+            let mut pending = self.hub.pending();
+            if let Some(n) = pending.get_mut(&self.owner) {
+                *n = n.saturating_sub(1);
+                if *n == 0 {
+                    pending.remove(&self.owner);
+                }
+            }
+        }
+    }
+}
+
+impl Drop for Admission {
+    fn drop(&mut self) {
+        self.release();
+    }
 }
 
 impl Hub {
@@ -40,6 +110,7 @@ impl Hub {
             slots: Slots::new(SLOTS, metrics),
             closing,
             max,
+            pending: Mutex::new(HashMap::new()),
         }
     }
 
@@ -63,48 +134,48 @@ impl Hub {
         self.len() == 0
     }
 
-    /// Whether a new session may start (not shutting down, under the limit).
-    pub fn admit(&self) -> Result<(), ApiError> {
+    /// Whether a new session may start: not shutting down, under the
+    /// server's limit and, with `per_owner`, under the owner's quota
+    /// (`retry_after_s` goes with its refusal). The place is held until the
+    /// [`Admission`] is dropped, so requests at the same moment cannot all
+    /// pass; [`Admission::start`] takes it over.
+    pub fn admit(
+        self: &Arc<Self>,
+        owner: &str,
+        per_owner: Option<usize>,
+        retry_after_s: u64,
+    ) -> Result<Admission, ApiError> {
         if self.closing.is_cancelled() {
             return Err(ApiError::ShuttingDown);
         }
-        if self.len() >= self.max {
+        let map = self.map();
+        let mut pending = self.pending();
+        if map.len() + pending.values().sum::<usize>() >= self.max {
             return Err(ApiError::TooManySessions(self.max));
         }
-        Ok(())
+        if let Some(limit) = per_owner {
+            let live = map.values().filter(|s| s.owner == owner).count();
+            let held = live + pending.get(owner).copied().unwrap_or(0);
+            if held >= limit {
+                return Err(ApiError::QuotaExceeded {
+                    message: format!(
+                        "{owner} holds {held} live sessions, the quota per trainee is {limit}: \
+                         finish one (a session nobody joins ends after the grace)"
+                    ),
+                    retry_after_s,
+                });
+            }
+        }
+        *pending.entry(owner.to_owned()).or_default() += 1;
+        Ok(Admission {
+            hub: Arc::clone(self),
+            owner: owner.to_owned(),
+            held: true,
+        })
     }
 
-    /// Start a session whose handle and channels were made by
-    /// [`LiveSession::new`]: it joins a slot.
-    pub fn start(
-        self: &Arc<Self>,
-        live: Arc<LiveSession>,
-        machine: LiveMachine,
-        writer: RecordingWriter,
-        channels: LoopChannels,
-        index: Index,
-        metrics: Arc<Metrics>,
-    ) {
-        let id = live.id;
-        self.map().insert(id, live);
-        metrics.sessions_live.inc();
-        let shell = Shell::new(
-            id,
-            machine,
-            writer,
-            channels,
-            index,
-            Arc::clone(&metrics),
-            Instant::now(),
-        );
-        let hub = Arc::clone(self);
-        self.slots.add(
-            shell,
-            Box::new(move |_| {
-                hub.map().remove(&id);
-                metrics.sessions_live.dec();
-            }),
-        );
+    fn pending(&self) -> std::sync::MutexGuard<'_, HashMap<String, usize>> {
+        self.pending.lock().unwrap_or_else(|p| p.into_inner())
     }
 
     /// Refuse new sessions, end every live one, wait until all loops (and

@@ -3,7 +3,7 @@
 //! to `index.html`; unknown `/api/…` paths stay JSON 404s).
 
 use axum::Json;
-use axum::extract::{Path, Request, State};
+use axum::extract::{Request, State};
 use axum::http::{HeaderValue, header};
 use axum::response::{IntoResponse, Response};
 use schemars::JsonSchema;
@@ -13,26 +13,54 @@ use tower_http::services::{ServeDir, ServeFile};
 
 use super::AppState;
 use super::auth::Caller;
-use super::error::{ApiError, ApiResult};
-use super::extract::McapFile;
+use super::error::{ApiError, ApiResult, inferred_as, single_content_response};
+use super::extract::{ApiPath, McapFile};
 use super::sessions::{IdPath, recording_path};
 use crate::sim::course::{BUILTIN_COURSES, Course};
+use aide::OperationOutput;
+use aide::generate::GenContext;
+use aide::openapi::{MediaType, Operation, Response as ApiResponse};
 
 /// `GET /healthz`.
 pub async fn healthz() -> &'static str {
     "ok"
 }
 
+/// The content type of `/metrics`.
+pub const OPENMETRICS: &str = "application/openmetrics-text; version=1.0.0; charset=utf-8";
+
+/// The metrics in the OpenMetrics text format.
+#[derive(Debug)]
+pub struct MetricsText(pub String);
+
+impl IntoResponse for MetricsText {
+    fn into_response(self) -> Response {
+        ([(header::CONTENT_TYPE, OPENMETRICS)], self.0).into_response()
+    }
+}
+
+impl OperationOutput for MetricsText {
+    type Inner = String;
+
+    fn operation_response(_: &mut GenContext, _: &mut Operation) -> Option<ApiResponse> {
+        Some(single_content_response(
+            "the server's counters and histograms, OpenMetrics text format",
+            OPENMETRICS,
+            MediaType::default(),
+        ))
+    }
+
+    fn inferred_responses(
+        ctx: &mut GenContext,
+        op: &mut Operation,
+    ) -> Vec<(Option<aide::openapi::StatusCode>, ApiResponse)> {
+        inferred_as::<Self>(ctx, op, Some(aide::openapi::StatusCode::Code(200)))
+    }
+}
+
 /// `GET /metrics`.
-pub async fn metrics(State(state): State<AppState>) -> Response {
-    (
-        [(
-            header::CONTENT_TYPE,
-            "application/openmetrics-text; version=1.0.0; charset=utf-8",
-        )],
-        state.metrics.encode(),
-    )
-        .into_response()
+pub async fn metrics(State(state): State<AppState>) -> MetricsText {
+    MetricsText(state.metrics.encode())
 }
 
 /// `GET /api/me`.
@@ -69,7 +97,7 @@ pub async fn courses(_caller: Caller) -> ApiResult<Json<Vec<NamedCourse>>> {
 pub async fn recording(
     State(state): State<AppState>,
     caller: Caller,
-    Path(p): Path<IdPath>,
+    ApiPath(p): ApiPath<IdPath>,
     request: Request,
 ) -> ApiResult<McapFile> {
     let id = p.parse()?;

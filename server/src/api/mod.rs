@@ -22,6 +22,7 @@ pub mod metrics;
 pub mod misc;
 pub mod openapi;
 pub mod protocol;
+pub mod quotas;
 pub mod recover;
 pub mod runs;
 pub mod sessions;
@@ -39,7 +40,7 @@ use tokio_util::sync::CancellationToken;
 use tokio_util::task::TaskTracker;
 
 use crate::expert::cnn::CnnModel;
-use auth::Auth;
+use auth::{Auth, Tickets};
 use config::ServerConfig;
 use hub::Hub;
 use index::Index;
@@ -64,6 +65,8 @@ pub const WS_CLOSE_WAIT: Duration = Duration::from_secs(5);
 pub struct AppState {
     /// Who is who.
     pub auth: Arc<Auth>,
+    /// WebSocket tickets waiting to be used.
+    pub tickets: Arc<Tickets>,
     /// The configuration.
     pub config: Arc<ServerConfig>,
     /// Recordings on disk.
@@ -123,6 +126,7 @@ impl AppState {
         let metrics = Arc::new(Metrics::new());
         Ok(Self {
             auth: Arc::new(Auth::new(&config.auth)),
+            tickets: Arc::new(Tickets::default()),
             hub: Arc::new(Hub::new(
                 config.limits.max_live_sessions,
                 closing.clone(),

@@ -18,8 +18,8 @@ use tower_http::limit::RequestBodyLimitLayer;
 use tower_http::timeout::TimeoutLayer;
 use tower_http::trace::TraceLayer;
 
-use super::error::ErrorBody;
-use super::extract::jsonify_layer_errors;
+use super::error::{ApiError, ErrorBody};
+use super::extract::json_errors;
 use super::protocol::{ClientMsg, ServerMsg};
 use super::runs::{RunStarted, RunView};
 use super::sessions::{CreatedSession, SessionView, Trace};
@@ -99,6 +99,20 @@ fn routes() -> ApiRouter<AppState> {
             get_with(ws::upgrade, |o| {
                 o.summary("WebSocket of a live session (driver or viewer)")
                     .description(ws::WS_DOC)
+                    .response_with::<426, ApiError, _>(|r| {
+                        r.description("not a WebSocket upgrade request (`upgrade_required`)")
+                    })
+                    .tag("sessions")
+            }),
+        )
+        .api_route(
+            "/api/sessions/{id}/ws-ticket",
+            post_with(ws::ticket, |o| {
+                o.summary("A single-use ticket to open the session's WebSocket with")
+                    .description(
+                        "Valid for 30 s and one connection: `GET /api/sessions/{id}/ws?ticket=…`. \
+                         Keeps long-lived tokens out of URLs and logs.",
+                    )
                     .tag("sessions")
             }),
         )
@@ -135,7 +149,8 @@ fn describe(api: TransformOpenApi<'_>) -> TransformOpenApi<'_> {
         .version(env!("CARGO_PKG_VERSION"))
         .description(concat!(
             "Haptic driving trainer server: live sessions over WebSocket, recordings (MCAP), ",
-            "automated runs. Auth: `Authorization: Bearer <token>` (or `?token=` on WebSocket URLs); ",
+            "automated runs. Auth: `Authorization: Bearer <token>`; the WebSocket route also takes a ",
+            "single-use `?ticket=` (from `POST /api/sessions/{id}/ws-ticket`) or `?token=`; ",
             "every error is `{ error: { code, message } }`. See docs/protocol.md."
         ))
         .tag(Tag {
@@ -181,12 +196,13 @@ pub fn router(state: AppState) -> Router {
     router
         .route("/api/openapi.json", axum::routing::get(openapi))
         .fallback(misc::fallback)
-        .layer(axum::middleware::map_response(jsonify_layer_errors))
         .layer(TimeoutLayer::with_status_code(
             axum::http::StatusCode::REQUEST_TIMEOUT,
             REQUEST_TIMEOUT,
         ))
         .layer(RequestBodyLimitLayer::new(MAX_BODY_BYTES))
+        // Outside the layers that answer on their own, so it sees their errors.
+        .layer(axum::middleware::from_fn(json_errors))
         .layer(CompressionLayer::new())
         .layer(TraceLayer::new_for_http().make_span_with(|req: &Request| {
             // The path only: a WebSocket URL's query holds a token.

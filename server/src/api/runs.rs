@@ -13,7 +13,7 @@ use std::num::NonZeroUsize;
 use std::sync::{Arc, Mutex};
 
 use axum::Json;
-use axum::extract::{Path, State};
+use axum::extract::State;
 use axum::http::StatusCode;
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
@@ -24,8 +24,9 @@ use tokio_util::task::TaskTracker;
 use super::AppState;
 use super::auth::Caller;
 use super::error::{ApiError, ApiResult};
-use super::extract::ApiJson;
+use super::extract::{ApiJson, ApiPath};
 use super::index::{Index, IndexError, SessionRow};
+use super::quotas::{QuotaConfig, RUN_RETRY_S, TrialLedger};
 use super::sessions::{IdPath, blocking, now_ms, rfc3339};
 use super::settings::{CourseChoice, SessionSettings, check_name, expert_or_default};
 use crate::expert::cnn::CnnModel;
@@ -52,6 +53,7 @@ pub struct CreateRun {
     #[serde(default)]
     pub course: Option<CourseChoice>,
     /// Number of trials, 1–200.
+    #[schemars(range(min = 1, max = 200))]
     pub trials: usize,
     /// Who drives.
     pub mode: Mode,
@@ -137,6 +139,8 @@ pub struct Runs {
     pool: Arc<Semaphore>,
     workers: usize,
     active: Mutex<HashMap<SessionId, RunView>>,
+    /// Trials each caller started in the last hour.
+    ledger: TrialLedger,
     tasks: TaskTracker,
     closing: CancellationToken,
 }
@@ -149,6 +153,7 @@ impl Runs {
             pool: Arc::new(Semaphore::new(workers)),
             workers,
             active: Mutex::new(HashMap::new()),
+            ledger: TrialLedger::default(),
             tasks: TaskTracker::new(),
             closing,
         }
@@ -192,6 +197,9 @@ pub enum TrialError {
     /// The server shut down before the trial started.
     #[error("the server shut down")]
     ShutDown,
+    /// The store's disk is below its floor.
+    #[error("{0}")]
+    Refused(ApiError),
 }
 
 /// The run's plan and the name its course is listed under.
@@ -238,6 +246,7 @@ struct RunContext {
     index: Index,
     runs: Arc<Runs>,
     metrics: Arc<super::metrics::Metrics>,
+    quotas: QuotaConfig,
 }
 
 /// A trial's recording in progress.
@@ -258,6 +267,9 @@ impl RunContext {
         if self.runs.closing.is_cancelled() {
             return Err(TrialError::ShutDown);
         }
+        self.quotas
+            .check_disk(self.store.dir())
+            .map_err(TrialError::Refused)?;
         let spec = self.plan.trial(trial);
         let session = spec.build(self.model.as_ref())?;
         let id = SessionId::new();
@@ -388,20 +400,44 @@ pub async fn create(
     if plan.spec.expert == Some(ExpertChoice::Cnn) && state.model.is_none() {
         return Err(ApiError::BadRequest(SpecError::NoModel.to_string()));
     }
+    let quotas = &state.config.quotas;
+    quotas.check_disk(state.store.dir())?;
     let id = SessionId::new();
     let trials = req.trials;
-    let view = RunView {
-        id,
-        owner: caller.name.clone(),
-        status: RunStatus::Running,
-        created_at: rfc3339(now_ms()),
-        request: req,
-        trials_done: 0,
-        trials: Vec::new(),
-        summary: None,
-        error: None,
-    };
-    state.runs.active().insert(id, view);
+    {
+        // Checked and booked under the lock, so simultaneous requests cannot all pass.
+        let mut active = state.runs.active();
+        let mine = active.values().filter(|v| v.owner == caller.name).count();
+        if mine >= quotas.runs_per_caller {
+            return Err(ApiError::QuotaExceeded {
+                message: format!(
+                    "{} has {mine} runs queued or running, the quota is {}",
+                    caller.name, quotas.runs_per_caller
+                ),
+                retry_after_s: RUN_RETRY_S,
+            });
+        }
+        state.runs.ledger.book(
+            &caller.name,
+            trials,
+            quotas.trials_per_caller_per_hour,
+            std::time::Instant::now(),
+        )?;
+        active.insert(
+            id,
+            RunView {
+                id,
+                owner: caller.name.clone(),
+                status: RunStatus::Running,
+                created_at: rfc3339(now_ms()),
+                request: req,
+                trials_done: 0,
+                trials: Vec::new(),
+                summary: None,
+                error: None,
+            },
+        );
+    }
     tracing::info!(run = %id, owner = %caller.name, "run started");
     let ctx = RunContext {
         plan,
@@ -413,6 +449,7 @@ pub async fn create(
         index: state.index.clone(),
         runs: Arc::clone(&state.runs),
         metrics: Arc::clone(&state.metrics),
+        quotas: state.config.quotas.clone(),
     };
     state.runs.tasks.spawn(drive(ctx, trials));
     Ok((
@@ -428,7 +465,7 @@ pub async fn create(
 pub async fn get_one(
     State(state): State<AppState>,
     caller: Caller,
-    Path(p): Path<IdPath>,
+    ApiPath(p): ApiPath<IdPath>,
 ) -> ApiResult<Json<RunView>> {
     let id = p.parse()?;
     let active = state.runs.active().get(&id).cloned();

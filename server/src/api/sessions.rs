@@ -6,7 +6,7 @@
 use std::sync::Arc;
 
 use axum::Json;
-use axum::extract::{Path, Query, State};
+use axum::extract::State;
 use axum::http::{HeaderMap, StatusCode};
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
@@ -16,7 +16,7 @@ use time::format_description::well_known::Rfc3339;
 use super::AppState;
 use super::auth::Caller;
 use super::error::{ApiError, ApiResult};
-use super::extract::ApiJson;
+use super::extract::{ApiJson, ApiPath, ApiQuery};
 use super::index::{Filter, SessionRow};
 use super::live::LiveSession;
 use super::settings::{CreateSession, SessionSettings};
@@ -33,7 +33,11 @@ pub const MAX_LIST: u32 = 1000;
 /// The `{id}` of a path.
 #[derive(Debug, Deserialize, JsonSchema)]
 pub struct IdPath {
-    /// Session id.
+    /// Session (or run) id: a UUID, hyphenated, lower-case hex.
+    #[schemars(
+        regex(pattern = r"^[0-9a-f]{8}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{12}$"),
+        extend("format" = "uuid")
+    )]
     pub id: String,
 }
 
@@ -193,7 +197,12 @@ pub async fn create(
             "trainees create sessions for themselves only".into(),
         ));
     }
-    state.hub.admit()?;
+    let per_trainee =
+        (!caller.is_instructor()).then_some(state.config.quotas.live_sessions_per_trainee);
+    let admission = state
+        .hub
+        .admit(&caller.name, per_trainee, state.config.watchdog.grace_s)?;
+    state.config.quotas.check_disk(state.store.dir())?;
     let parsed = req.parse(&caller.name, state.model.is_some())?;
     let session = parsed
         .spec
@@ -232,7 +241,7 @@ pub async fn create(
     let geometry = Geometry::of(&parsed.spec.course, &parsed.spec.plant);
     let (live, channels) = LiveSession::new(id, caller.name.clone(), geometry.clone());
     let machine = LiveMachine::new(session, state.config.watchdog, std::time::Duration::ZERO);
-    state.hub.start(
+    admission.start(
         Arc::clone(&live),
         machine,
         writer,
@@ -254,7 +263,7 @@ pub async fn create(
 pub async fn list(
     State(state): State<AppState>,
     caller: Caller,
-    Query(q): Query<ListQuery>,
+    ApiQuery(q): ApiQuery<ListQuery>,
 ) -> ApiResult<Json<Vec<SessionView>>> {
     let filter = Filter {
         owner: (!caller.is_instructor()).then(|| caller.name.clone()),
@@ -289,7 +298,7 @@ pub async fn list(
 pub async fn get_one(
     State(state): State<AppState>,
     caller: Caller,
-    Path(p): Path<IdPath>,
+    ApiPath(p): ApiPath<IdPath>,
 ) -> ApiResult<Json<SessionView>> {
     let id = p.parse()?;
     let row = visible(&state, &caller, id).await?;
@@ -301,7 +310,7 @@ pub async fn get_one(
 pub async fn delete(
     State(state): State<AppState>,
     caller: Caller,
-    Path(p): Path<IdPath>,
+    ApiPath(p): ApiPath<IdPath>,
 ) -> ApiResult<StatusCode> {
     let id = p.parse()?;
     if !caller.is_instructor() {
@@ -362,7 +371,7 @@ pub struct Trace {
 pub async fn trace(
     State(state): State<AppState>,
     caller: Caller,
-    Path(p): Path<IdPath>,
+    ApiPath(p): ApiPath<IdPath>,
 ) -> ApiResult<Json<Trace>> {
     let id = p.parse()?;
     let path = recording_path(&state, &caller, id).await?;
@@ -386,7 +395,7 @@ pub async fn trace(
 pub async fn geometry(
     State(state): State<AppState>,
     caller: Caller,
-    Path(p): Path<IdPath>,
+    ApiPath(p): ApiPath<IdPath>,
 ) -> ApiResult<Json<Geometry>> {
     let id = p.parse()?;
     visible(&state, &caller, id).await?;

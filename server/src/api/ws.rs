@@ -9,19 +9,21 @@
 use std::sync::Arc;
 use std::time::Duration;
 
+use axum::Json;
+use axum::extract::State;
 use axum::extract::ws::rejection::WebSocketUpgradeRejection;
 use axum::extract::ws::{CloseFrame, Message, Utf8Bytes, WebSocket, WebSocketUpgrade};
-use axum::extract::{Path, Query, State};
 use axum::http::HeaderMap;
 use axum::response::Response;
 use futures_util::{Sink, SinkExt, Stream, StreamExt};
 use schemars::JsonSchema;
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 use tokio::sync::broadcast::error::RecvError;
 
 use super::AppState;
-use super::auth::Caller;
+use super::auth::{Caller, TICKET_TTL, bearer_token};
 use super::error::{ApiError, ApiResult};
+use super::extract::{ApiPath, ApiQuery};
 use super::live::{LiveSession, encode};
 use super::metrics::Metrics;
 use super::protocol::{
@@ -29,6 +31,7 @@ use super::protocol::{
     parse_client,
 };
 use super::sessions::{IdPath, visible};
+use crate::recording::store::SessionId;
 use crate::session::machine::Command;
 
 /// Close code: normal.
@@ -49,6 +52,31 @@ pub enum WsIn {
     Ping,
     /// The client closed.
     Close,
+    /// The client broke the WebSocket protocol; the connection is closed
+    /// with this code (RFC 6455 §7.4.1) and reason.
+    Fault(u16, String),
+}
+
+/// Close code: the peer broke the protocol (unmasked frame, reserved
+/// opcode or bits, bad fragmentation, oversized control frame).
+pub const CLOSE_PROTOCOL: u16 = 1002;
+/// Close code: a text message that is not UTF-8.
+pub const CLOSE_INVALID_DATA: u16 = 1007;
+/// Close code: a message over the hard limit.
+pub const CLOSE_TOO_BIG: u16 = 1009;
+
+/// What a transport error means for the connection: the close code owed
+/// to the peer, or `None` when the transport itself is gone (reset, I/O)
+/// and nothing can be sent.
+pub fn fault_code(e: &tungstenite::Error) -> Option<u16> {
+    use tungstenite::error::ProtocolError as P;
+    match e {
+        tungstenite::Error::Utf8(_) => Some(CLOSE_INVALID_DATA),
+        tungstenite::Error::Capacity(_) => Some(CLOSE_TOO_BIG),
+        tungstenite::Error::Protocol(P::ResetWithoutClosingHandshake) => None,
+        tungstenite::Error::Protocol(_) => Some(CLOSE_PROTOCOL),
+        _ => None,
+    }
 }
 
 /// A frame to the client.
@@ -69,13 +97,56 @@ pub enum ConnRole {
     Viewer,
 }
 
-/// `?role=viewer` (and the token).
+/// `?role=viewer` and how the caller is known.
 #[derive(Debug, Default, Deserialize, JsonSchema)]
 pub struct WsQuery {
     /// `viewer` to watch; the owner connects as the driver otherwise.
     pub role: Option<String>,
-    /// Token (browsers cannot set headers on WebSockets).
+    /// A single-use ticket from `POST /api/sessions/{id}/ws-ticket`
+    /// (browsers cannot set headers on WebSockets).
+    pub ticket: Option<String>,
+    /// A bearer token, for clients that can give neither header nor ticket
+    /// (only this route takes it; a ticket keeps it out of URLs and logs).
     pub token: Option<String>,
+}
+
+/// `POST /api/sessions/{id}/ws-ticket` answer.
+#[derive(Debug, Serialize, JsonSchema)]
+pub struct WsTicket {
+    /// Put it in the WebSocket URL as `?ticket=`; it works once.
+    pub ticket: String,
+    /// Seconds it stays valid.
+    pub expires_in_s: u64,
+}
+
+/// `POST /api/sessions/{id}/ws-ticket`: a short-lived, single-use ticket
+/// for the caller to open this session's WebSocket with.
+pub async fn ticket(
+    State(state): State<AppState>,
+    caller: Caller,
+    ApiPath(p): ApiPath<IdPath>,
+) -> ApiResult<Json<WsTicket>> {
+    let id = p.parse()?;
+    visible(&state, &caller, id).await?;
+    Ok(Json(WsTicket {
+        ticket: state.tickets.issue(&caller, id)?,
+        expires_in_s: TICKET_TTL.as_secs(),
+    }))
+}
+
+/// The caller of a WebSocket request: by ticket, header or `?token=`.
+fn ws_caller(
+    state: &AppState,
+    headers: &HeaderMap,
+    q: &WsQuery,
+    id: SessionId,
+) -> ApiResult<Caller> {
+    if let Some(t) = &q.ticket {
+        return state.tickets.redeem(t, id);
+    }
+    state
+        .auth
+        .identify(bearer_token(headers).or(q.token.as_deref()))
 }
 
 /// Whether a browser Origin may open a WebSocket: no Origin (not a
@@ -104,13 +175,13 @@ pub fn origin_allowed(headers: &HeaderMap, allowed: &[String]) -> Result<(), Api
 /// The route.
 pub async fn upgrade(
     State(state): State<AppState>,
-    caller: Caller,
-    Path(p): Path<IdPath>,
-    Query(q): Query<WsQuery>,
+    ApiPath(p): ApiPath<IdPath>,
+    ApiQuery(q): ApiQuery<WsQuery>,
     headers: HeaderMap,
     ws: Result<WebSocketUpgrade, WebSocketUpgradeRejection>,
 ) -> ApiResult<Response> {
     let id = p.parse()?;
+    let caller = ws_caller(&state, &headers, &q, id)?;
     origin_allowed(&headers, &state.config.limits.allowed_origins)?;
     let row = visible(&state, &caller, id).await?;
     let live = state.hub.get(id).ok_or_else(|| {
@@ -161,13 +232,21 @@ async fn adapt(socket: WebSocket, live: Arc<LiveSession>, role: ConnRole, metric
             })),
         })
     });
-    let rx = rx.map(|m| {
-        m.map(|m| match m {
-            Message::Text(t) => WsIn::Text(t.to_string()),
-            Message::Binary(b) => WsIn::Binary(b.len()),
-            Message::Ping(_) | Message::Pong(_) => WsIn::Ping,
-            Message::Close(_) => WsIn::Close,
-        })
+    let rx = rx.map(|m| match m {
+        Ok(Message::Text(t)) => Ok(WsIn::Text(t.to_string())),
+        Ok(Message::Binary(b)) => Ok(WsIn::Binary(b.len())),
+        Ok(Message::Ping(_) | Message::Pong(_)) => Ok(WsIn::Ping),
+        Ok(Message::Close(_)) => Ok(WsIn::Close),
+        Err(e) => {
+            let inner = e.into_inner();
+            let code = inner
+                .downcast_ref::<tungstenite::Error>()
+                .and_then(fault_code);
+            match code {
+                Some(code) => Ok(WsIn::Fault(code, inner.to_string())),
+                None => Err(inner),
+            }
+        }
     });
     serve_connection(live, role, Box::pin(tx), Box::pin(rx), &metrics).await;
 }
@@ -222,11 +301,20 @@ pub async fn serve_connection<Tx, Rx, E>(
                 }
             },
             incoming = rx.next() => match incoming {
-                None | Some(Ok(WsIn::Close)) => break,
+                None => break,
+                Some(Ok(WsIn::Close)) => {
+                    // Complete the closing handshake: the transport echoes the close.
+                    let _ = tx.close().await;
+                    break;
+                }
                 Some(Err(e)) => {
-                    // Transport errors include frames over the hard limit.
+                    // The transport is gone; there is no one to tell.
                     tracing::info!(session = %live.id, "websocket: {e}");
-                    closing = Some((CLOSE_TOO_BIG, format!("{e}")));
+                    break;
+                }
+                Some(Ok(WsIn::Fault(code, why))) => {
+                    tracing::info!(session = %live.id, code, "websocket protocol error: {why}");
+                    closing = Some((code, why.chars().take(120).collect()));
                     None
                 }
                 Some(Ok(WsIn::Ping)) => None,
@@ -270,8 +358,8 @@ pub async fn serve_connection<Tx, Rx, E>(
     if let Some((code, reason)) = closing {
         // The peer may already be gone.
         let _ = tx.send(WsOut::Close(code, reason)).await;
-        if code == CLOSE_TOO_BIG {
-            tokio::time::sleep(LINGER_AFTER_TOO_BIG).await;
+        if matches!(code, CLOSE_PROTOCOL | CLOSE_INVALID_DATA | CLOSE_TOO_BIG) {
+            tokio::time::sleep(LINGER_AFTER_FAULT).await;
         }
     }
     if role == ConnRole::Driver {
@@ -281,16 +369,13 @@ pub async fn serve_connection<Tx, Rx, E>(
     metrics.ws_connections.dec();
 }
 
-/// Close code for a frame over the hard limit (RFC 6455 "message too big").
-const CLOSE_TOO_BIG: u16 = 1009;
-
-/// How long a connection closed for an oversized frame stays open after
-/// its close frame. The peer is usually still sending the rest of that
-/// frame, which the WebSocket layer no longer reads after the error; a
-/// socket torn down with unread data is reset at once, and the reset can
+/// How long a connection closed for a protocol fault stays open after its
+/// close frame. The peer may still be sending (the rest of an oversized
+/// frame, say), which the WebSocket layer no longer reads after the error;
+/// a socket torn down with unread data is reset at once, and the reset can
 /// overtake the close frame, so the peer would never learn why. Holding the
 /// socket lets the close frame arrive first.
-const LINGER_AFTER_TOO_BIG: Duration = Duration::from_millis(300);
+const LINGER_AFTER_FAULT: Duration = Duration::from_millis(300);
 
 async fn handle_text(live: &LiveSession, role: ConnRole, text: &str) -> Option<Utf8Bytes> {
     let parsed = match parse_client(text) {

@@ -90,20 +90,57 @@ export async function api<T>(path: string, opts: RequestOptions = {}): Promise<T
   return json as T;
 }
 
-/** Adds the token to a URL for links and WebSockets (which cannot carry headers). */
-export function withToken(url: string): string {
-  const token = getToken();
-  if (!token) return url;
-  const u = new URL(url, location.href);
-  u.searchParams.set('token', token);
-  return u.pathname.startsWith('/') && url.startsWith('/') ? u.pathname + u.search : u.toString();
+/**
+ * The ws(s):// URL of a session's WebSocket. With a token, a single-use
+ * ticket is asked for first (`POST …/ws-ticket`), so the long-lived token
+ * never sits in a URL; `query` is e.g. `role=viewer`.
+ */
+export async function sessionSocketUrl(id: string, query = ''): Promise<string> {
+  const path = `/api/sessions/${encodeURIComponent(id)}`;
+  const u = new URL(`${path}/ws`, location.href);
+  u.protocol = u.protocol === 'https:' ? 'wss:' : 'ws:';
+  u.search = query;
+  if (getToken()) {
+    const t = await api<{ ticket: string; expires_in_s: number }>(`${path}/ws-ticket`, { method: 'POST' });
+    u.searchParams.set('ticket', t.ticket);
+  }
+  return u.toString();
 }
 
-/** Absolute ws(s):// URL for a server path. */
-export function wsUrl(path: string): string {
-  const u = new URL(path, location.href);
-  u.protocol = u.protocol === 'https:' ? 'wss:' : 'ws:';
+/**
+ * Saves a file the API serves (a recording) under `filename`. The request
+ * carries the token in its header, so no token goes into a link.
+ */
+export async function download(path: string, filename: string): Promise<void> {
+  const headers: Record<string, string> = {};
   const token = getToken();
-  if (token) u.searchParams.set('token', token);
-  return u.toString();
+  if (token) headers.Authorization = `Bearer ${token}`;
+  const res = await fetch(path, { headers });
+  if (!res.ok) {
+    const json: unknown = await res.json().catch(() => undefined);
+    if (isErrorBody(json)) throw new ApiError(json.error.code, json.error.message, res.status);
+    throw new ApiError('http_' + res.status, `The server answered ${res.status} ${res.statusText}`.trim(), res.status);
+  }
+  const url = URL.createObjectURL(await res.blob());
+  const a = document.createElement('a');
+  a.href = url;
+  a.download = filename;
+  document.body.append(a);
+  a.click();
+  a.remove();
+  setTimeout(() => URL.revokeObjectURL(url), 10_000);
+}
+
+/**
+ * A click handler for a recording link: without a token the link works as
+ * it is; with one, the file is fetched with the header and saved.
+ */
+export function saveRecording(id: string): (ev: Event) => void {
+  return (ev) => {
+    if (!getToken()) return;
+    ev.preventDefault();
+    download(`/api/sessions/${encodeURIComponent(id)}/recording`, `${id}.mcap`).catch((e: unknown) => {
+      alert(`Download failed: ${errorText(e)}`);
+    });
+  };
 }

@@ -173,7 +173,7 @@ export interface paths {
                 query?: never;
                 header?: never;
                 path: {
-                    /** @description Session id. */
+                    /** @description Session (or run) id: a UUID, hyphenated, lower-case hex. */
                     id: string;
                 };
                 cookie?: never;
@@ -317,7 +317,7 @@ export interface paths {
                 query?: never;
                 header?: never;
                 path: {
-                    /** @description Session id. */
+                    /** @description Session (or run) id: a UUID, hyphenated, lower-case hex. */
                     id: string;
                 };
                 cookie?: never;
@@ -352,7 +352,7 @@ export interface paths {
                 query?: never;
                 header?: never;
                 path: {
-                    /** @description Session id. */
+                    /** @description Session (or run) id: a UUID, hyphenated, lower-case hex. */
                     id: string;
                 };
                 cookie?: never;
@@ -395,7 +395,7 @@ export interface paths {
                 query?: never;
                 header?: never;
                 path: {
-                    /** @description Session id. */
+                    /** @description Session (or run) id: a UUID, hyphenated, lower-case hex. */
                     id: string;
                 };
                 cookie?: never;
@@ -447,7 +447,7 @@ export interface paths {
                 query?: never;
                 header?: never;
                 path: {
-                    /** @description Session id. */
+                    /** @description Session (or run) id: a UUID, hyphenated, lower-case hex. */
                     id: string;
                 };
                 cookie?: never;
@@ -495,7 +495,7 @@ export interface paths {
                 query?: never;
                 header?: never;
                 path: {
-                    /** @description Session id. */
+                    /** @description Session (or run) id: a UUID, hyphenated, lower-case hex. */
                     id: string;
                 };
                 cookie?: never;
@@ -546,12 +546,20 @@ export interface paths {
                 query?: {
                     /** @description `viewer` to watch; the owner connects as the driver otherwise. */
                     role?: string;
-                    /** @description Token (browsers cannot set headers on WebSockets). */
+                    /**
+                     * @description A single-use ticket from `POST /api/sessions/{id}/ws-ticket`
+                     *     (browsers cannot set headers on WebSockets).
+                     */
+                    ticket?: string;
+                    /**
+                     * @description A bearer token, for clients that can give neither header nor ticket
+                     *     (only this route takes it; a ticket keeps it out of URLs and logs).
+                     */
                     token?: string;
                 };
                 header?: never;
                 path: {
-                    /** @description Session id. */
+                    /** @description Session (or run) id: a UUID, hyphenated, lower-case hex. */
                     id: string;
                 };
                 cookie?: never;
@@ -569,6 +577,15 @@ export interface paths {
                     };
                     content?: never;
                 };
+                /** @description not a WebSocket upgrade request (`upgrade_required`) */
+                426: {
+                    headers: {
+                        [name: string]: unknown;
+                    };
+                    content: {
+                        "application/json": components["schemas"]["ErrorBody"];
+                    };
+                };
                 /** @description an error: `{ error: { code, message } }` with a stable code */
                 default: {
                     headers: {
@@ -582,6 +599,57 @@ export interface paths {
         };
         put?: never;
         post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/sessions/{id}/ws-ticket": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        put?: never;
+        /**
+         * A single-use ticket to open the session's WebSocket with
+         * @description Valid for 30 s and one connection: `GET /api/sessions/{id}/ws?ticket=…`. Keeps long-lived tokens out of URLs and logs.
+         */
+        post: {
+            parameters: {
+                query?: never;
+                header?: never;
+                path: {
+                    /** @description Session (or run) id: a UUID, hyphenated, lower-case hex. */
+                    id: string;
+                };
+                cookie?: never;
+            };
+            requestBody?: never;
+            responses: {
+                /** @description `POST /api/sessions/{id}/ws-ticket` answer. */
+                200: {
+                    headers: {
+                        [name: string]: unknown;
+                    };
+                    content: {
+                        "application/json": components["schemas"]["WsTicket"];
+                    };
+                };
+                /** @description an error: `{ error: { code, message } }` with a stable code */
+                default: {
+                    headers: {
+                        [name: string]: unknown;
+                    };
+                    content: {
+                        "application/json": components["schemas"]["ErrorBody"];
+                    };
+                };
+            };
+        };
         delete?: never;
         options?: never;
         head?: never;
@@ -640,7 +708,17 @@ export interface paths {
                 cookie?: never;
             };
             requestBody?: never;
-            responses: never;
+            responses: {
+                /** @description the server's counters and histograms, OpenMetrics text format */
+                200: {
+                    headers: {
+                        [name: string]: unknown;
+                    };
+                    content: {
+                        "application/openmetrics-text; version=1.0.0; charset=utf-8": unknown;
+                    };
+                };
+            };
         };
         put?: never;
         post?: never;
@@ -1349,7 +1427,10 @@ export interface components {
         Id: string;
         /** @description The `{id}` of a path. */
         IdPath: {
-            /** @description Session id. */
+            /**
+             * Format: uuid
+             * @description Session (or run) id: a UUID, hyphenated, lower-case hex.
+             */
             id: string;
         };
         /** @description What the driver's hands and feet did this tick. */
@@ -2077,12 +2158,30 @@ export interface components {
              */
             power_assist?: number;
         };
-        /** @description `?role=viewer` (and the token). */
+        /** @description `?role=viewer` and how the caller is known. */
         WsQuery: {
             /** @description `viewer` to watch; the owner connects as the driver otherwise. */
             role?: string | null;
-            /** @description Token (browsers cannot set headers on WebSockets). */
+            /**
+             * @description A single-use ticket from `POST /api/sessions/{id}/ws-ticket`
+             *     (browsers cannot set headers on WebSockets).
+             */
+            ticket?: string | null;
+            /**
+             * @description A bearer token, for clients that can give neither header nor ticket
+             *     (only this route takes it; a ticket keeps it out of URLs and logs).
+             */
             token?: string | null;
+        };
+        /** @description `POST /api/sessions/{id}/ws-ticket` answer. */
+        WsTicket: {
+            /**
+             * Format: uint64
+             * @description Seconds it stays valid.
+             */
+            expires_in_s: number;
+            /** @description Put it in the WebSocket URL as `?ticket=`; it works once. */
+            ticket: string;
         };
     };
     responses: never;

@@ -42,7 +42,7 @@ export interface SocketOptions {
  * down, and the page learns from the REST API whether the session still
  * exists (see `sessionGone`).
  */
-const FINAL_CLOSE_CODES = new Set([1003, 1008, 4000, 4001, 4003, 4004, 4404, 4409, 4410]);
+const FINAL_CLOSE_CODES = new Set([1002, 1003, 1007, 1008, 1009, 4000, 4001, 4003, 4004, 4404, 4409, 4410]);
 
 export class ReconnectingSocket {
   private ws: WebSocket | null = null;
@@ -51,7 +51,7 @@ export class ReconnectingSocket {
   private stopped = false;
 
   constructor(
-    private readonly url: () => string,
+    private readonly url: () => string | Promise<string>,
     private readonly o: SocketOptions,
   ) {
     this.connect();
@@ -80,9 +80,37 @@ export class ReconnectingSocket {
   private connect(): void {
     if (this.stopped) return;
     this.o.onState({ kind: 'connecting', attempt: this.attempt });
+    Promise.resolve()
+      .then(() => this.url())
+      .then(
+        (url) => this.open(url),
+        (e: unknown) => {
+          // No address (the ticket request failed): 4xx ends it, the rest is retried.
+          const status = (e as { status?: number }).status ?? 0;
+          const reason = e instanceof Error ? e.message : String(e);
+          if (status >= 400 && status < 500 && status !== 429) {
+            this.stopped = true;
+            this.o.onState({ kind: 'closed', reason });
+          } else {
+            this.retry(reason);
+          }
+        },
+      );
+  }
+
+  private retry(reason: string): void {
+    if (this.stopped) return;
+    const retry_in_ms = backoffDelay(this.attempt, { base_ms: this.o.base_ms ?? 250, max_ms: this.o.max_ms ?? 8000 });
+    this.attempt++;
+    this.o.onState({ kind: 'waiting', attempt: this.attempt, retry_in_ms, reason });
+    this.timer = setTimeout(() => this.connect(), retry_in_ms);
+  }
+
+  private open(url: string): void {
+    if (this.stopped) return;
     let ws: WebSocket;
     try {
-      ws = new WebSocket(this.url());
+      ws = new WebSocket(url);
     } catch (e) {
       this.o.onState({ kind: 'closed', reason: `bad WebSocket address: ${String(e)}` });
       return;
@@ -113,10 +141,7 @@ export class ReconnectingSocket {
         this.o.onState({ kind: 'closed', reason });
         return;
       }
-      const retry_in_ms = backoffDelay(this.attempt, { base_ms: this.o.base_ms ?? 250, max_ms: this.o.max_ms ?? 8000 });
-      this.attempt++;
-      this.o.onState({ kind: 'waiting', attempt: this.attempt, retry_in_ms, reason });
-      this.timer = setTimeout(() => this.connect(), retry_in_ms);
+      this.retry(reason);
     };
   }
 }

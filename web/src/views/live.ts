@@ -4,7 +4,7 @@
 //! (`GET /api/sessions/{id}/geometry`, refreshed by the WebSocket's `meta`
 //! frame).
 
-import { errorText, wsUrl } from '../api/client';
+import { errorText, sessionSocketUrl } from '../api/client';
 import { getGeometry, getSession, sessionGone } from '../api/sessions';
 import type { Geometry, SessionInfo, TickRecord } from '../api/types';
 import { ReconnectingSocket, connLabel } from '../api/ws';
@@ -52,7 +52,7 @@ export async function livePage(root: HTMLElement, params: Record<string, string>
   const interp = new FrameInterpolator(0.066);
   let latest: TickRecord | null = null;
   let over = false;
-  const sock = new ReconnectingSocket(() => wsUrl(`/api/sessions/${encodeURIComponent(id)}/ws?role=viewer`), {
+  const sock = new ReconnectingSocket(() => sessionSocketUrl(id, 'role=viewer'), {
     onState: (s) => {
       conn.className = `conn ${s.kind}`;
       conn.textContent = connLabel(s);

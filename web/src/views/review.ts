@@ -5,7 +5,7 @@
 //! trace, else `GET /api/sessions/{id}/geometry`); without one (a recording
 //! that lost its meta record) the rest of the review still shows.
 
-import { api, errorText, withToken } from '../api/client';
+import { api, errorText, saveRecording } from '../api/client';
 import { getGeometry, getSession } from '../api/sessions';
 import type { Geometry, SessionInfo, SummaryRecord, Trace } from '../api/types';
 import { h, errorBox, formatDateTime } from '../lib/dom';
@@ -78,7 +78,7 @@ export async function reviewPage(root: HTMLElement, params: Record<string, strin
     h('h1', null, `Review: ${info.trainee} · ${info.mode} · ${info.course}`),
     h('p', { class: 'controls' },
       h('span', { class: 'muted' }, `started ${formatDateTime(info.created_at)} · ${info.state} · ${trace.ticks.length} ticks${attempts(trace.ticks).length > 1 ? ` · ${attempts(trace.ticks).length} attempts (reset)` : ''}`),
-      info.live ? h('a', { href: `#/live/${id}` }, 'watch live') : h('a', { href: withToken(`/api/sessions/${id}/recording`), download: `${id}.mcap`, class: 'download' }, 'Download MCAP (opens in Foxglove)'),
+      info.live ? h('a', { href: `#/live/${id}` }, 'watch live') : h('a', { href: `/api/sessions/${id}/recording`, download: `${id}.mcap`, class: 'download', onclick: saveRecording(id) }, 'Download MCAP (opens in Foxglove)'),
       h('a', { href: `#/progress/${encodeURIComponent(info.trainee)}` }, `${info.trainee}'s progress`),
     ),
   );

@@ -2,7 +2,7 @@
 //! sessions marked and linked to the live view, reviews, MCAP downloads,
 //! deletion for instructors. Refreshes every few seconds.
 
-import { api, errorText, withToken } from '../api/client';
+import { api, errorText, saveRecording } from '../api/client';
 import { listSessions, type SessionFilter } from '../api/sessions';
 import type { SessionInfo } from '../api/types';
 import { currentUser, isInstructor } from '../app';
@@ -38,7 +38,7 @@ export function sessionRow(s: SessionInfo, onDelete: (s: SessionInfo) => void): 
         ? h('a', { href: `#/live/${s.id}`, class: 'watch' }, 'watch live')
         : h('a', { href: `#/sessions/${s.id}`, class: 'review' }, 'review'),
       ' ',
-      !s.live ? h('a', { href: withToken(`/api/sessions/${s.id}/recording`), download: `${s.id}.mcap`, class: 'muted' }, 'MCAP') : null,
+      !s.live ? h('a', { href: `/api/sessions/${s.id}/recording`, download: `${s.id}.mcap`, class: 'muted', onclick: saveRecording(s.id) }, 'MCAP') : null,
       ' ',
       isInstructor() && !s.live ? h('button', { type: 'button', class: 'link', onclick: () => onDelete(s) }, 'delete') : null,
     ),

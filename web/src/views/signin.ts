@@ -1,6 +1,6 @@
 //! Token entry for servers that run with tokens. The token stays in this
-//! browser's localStorage and goes out as a bearer header (and `?token=` on
-//! WebSocket and download URLs, which cannot carry headers).
+//! browser's localStorage and goes out as a bearer header only: WebSockets
+//! open with a single-use ticket, downloads are fetched with the header.
 
 import { errorText, getToken, setToken } from '../api/client';
 import { loadMe } from '../app';

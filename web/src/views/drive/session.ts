@@ -5,7 +5,7 @@
 //! (kept from the create response, else `GET /api/sessions/{id}/geometry`,
 //! and refreshed by the WebSocket's `meta` frame).
 
-import { errorText, wsUrl } from '../../api/client';
+import { errorText, sessionSocketUrl } from '../../api/client';
 import { getGeometry, getSession, sessionGone } from '../../api/sessions';
 import type { ClientMsg, Event as RunEvent, Geometry, SessionInfo, SessionSettings, SummaryRecord, TickRecord } from '../../api/types';
 import { ReconnectingSocket, connLabel, type ConnState } from '../../api/ws';
@@ -161,7 +161,7 @@ export async function sessionView(root: HTMLElement, id: string): Promise<Cleanu
     document.body.append(summaryDialog(id, summary));
   };
 
-  const sock = new ReconnectingSocket(() => wsUrl(`/api/sessions/${encodeURIComponent(id)}/ws`), {
+  const sock = new ReconnectingSocket(() => sessionSocketUrl(id), {
     onState: (s: ConnState) => {
       connected = s.kind === 'open';
       conn.className = `conn ${s.kind}`;
