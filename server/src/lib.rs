@@ -2,6 +2,7 @@
 //!
 //! Layers; each depends only on those above it in this list:
 //!
+//! 0. `wire` — JSON values read as the published schemas say (no domain)
 //! 1. `sim` — pure physics, courses, collisions, seeds
 //! 2. `expert` — the paper's features, synthetic drivers, the CNN (tract)
 //! 3. `guidance` — the PD law, authority, the torque envelope
@@ -21,3 +22,4 @@ pub mod recording;
 pub mod report;
 pub mod session;
 pub mod sim;
+pub mod wire;

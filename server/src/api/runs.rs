@@ -41,6 +41,7 @@ use crate::session::spec::{
 };
 use crate::sim::plant::PlantParams;
 use crate::sim::time::SimTime;
+use crate::wire;
 
 /// Most trials in one run (the paper's protocol is 17).
 pub const MAX_RUN_TRIALS: usize = 200;
@@ -54,6 +55,7 @@ pub struct CreateRun {
     pub course: Option<CourseChoice>,
     /// Number of trials, 1–200.
     #[schemars(range(min = 1, max = 200))]
+    #[serde(deserialize_with = "wire::whole_usize")]
     pub trials: usize,
     /// Who drives.
     pub mode: Mode,
@@ -64,10 +66,10 @@ pub struct CreateRun {
     #[serde(default)]
     pub guidance: Option<GuidanceChoice>,
     /// Speed of each trial (default random profiles).
-    #[serde(default)]
+    #[serde(default, deserialize_with = "wire::kind_tagged_opt")]
     pub speed: Option<SpeedSpec>,
     /// Batch seed (default 1, like the CLI).
-    #[serde(default)]
+    #[serde(default, deserialize_with = "wire::whole_u64_opt")]
     pub seed: Option<u64>,
     /// θd source (default `cnn` with a model, else `d1`).
     #[serde(default)]

@@ -99,15 +99,15 @@ pub struct ListQuery {
     /// Only this mode.
     pub mode: Option<Mode>,
     /// Created at or after (RFC 3339).
+    #[schemars(extend("format" = "date-time"))]
     pub since: Option<String>,
     /// Created before (RFC 3339).
+    #[schemars(extend("format" = "date-time"))]
     pub until: Option<String>,
     /// Only live (true) or only not live (false).
     pub live: Option<bool>,
     /// At most this many (default and maximum 1000), newest first.
     pub limit: Option<u32>,
-    /// (The WebSocket token parameter, ignored here.)
-    pub token: Option<String>,
 }
 
 /// Milliseconds since the epoch, now.

@@ -7,6 +7,8 @@
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
+use crate::wire;
+
 use super::config::MAX_NAME_CHARS;
 use super::error::ApiError;
 use crate::guidance::GuidanceConfig;
@@ -66,7 +68,7 @@ pub struct CreateSession {
     #[serde(default)]
     pub guidance: Option<GuidanceSpec>,
     /// Speed (default: pedals for trainee, a random profile otherwise).
-    #[serde(default)]
+    #[serde(default, deserialize_with = "wire::kind_tagged_opt")]
     pub speed: Option<SpeedSpec>,
     /// θd source (default `cnn` when the server has a model, else `d1`).
     #[serde(default)]
@@ -75,7 +77,7 @@ pub struct CreateSession {
     #[serde(default)]
     pub driver: Option<DriverChoice>,
     /// Seed of the session's randomness (default: random).
-    #[serde(default)]
+    #[serde(default, deserialize_with = "wire::whole_u64_opt")]
     pub seed: Option<u64>,
 }
 

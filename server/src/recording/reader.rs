@@ -81,35 +81,3 @@ pub fn read_tick_records(path: &Path) -> Result<Vec<TickRecord>, ReadError> {
     normalise_ticks(&mut ticks);
     Ok(ticks)
 }
-
-/// The tick records logged at or after `from_nanos` in a recording still
-/// being written (or cut off): every complete chunk is read, the missing
-/// end is not an error.
-pub fn read_partial_ticks(path: &Path, from_nanos: u64) -> Result<Vec<TickRecord>, ReadError> {
-    let bytes = std::fs::read(path).map_err(|source| ReadError::Io {
-        path: path.to_owned(),
-        source,
-    })?;
-    let stream =
-        mcap::MessageStream::new_with_options(&bytes, mcap::read::Options::IgnoreEndMagic.into())
-            .map_err(|source| ReadError::Mcap {
-            path: path.to_owned(),
-            source,
-        })?;
-    let mut ticks: Vec<TickRecord> = Vec::new();
-    // The stream ends with an error where the written part ends.
-    for message in stream.map_while(Result::ok) {
-        if message.channel.topic != topics::TICK || message.log_time < from_nanos {
-            continue;
-        }
-        let tick = serde_json::from_slice(&message.data).map_err(|source| ReadError::Decode {
-            path: path.to_owned(),
-            topic: topics::TICK.to_owned(),
-            index: ticks.len(),
-            source,
-        })?;
-        ticks.push(tick);
-    }
-    normalise_ticks(&mut ticks);
-    Ok(ticks)
-}

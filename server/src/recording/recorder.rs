@@ -2,6 +2,14 @@
 //! a chunk flushed about once a second (every [`FLUSH_EVERY_TICKS`] ticks) so
 //! that a killed process loses at most that much.
 //!
+//! A live session, which can last half an hour, records into a working file
+//! without chunks ([`Recorder::live`]), flushed as often: an MCAP writer keeps
+//! an index entry per chunk for the summary section, so a chunked file's
+//! writer grows by a few hundred bytes a second. [`Recorder::copy`] then
+//! writes the working file's messages, in order and unchanged, into the
+//! chunked recording when the session ends; the result is the file a
+//! chunked recorder would have written directly.
+//!
 //! Log times come from the simulation's substep counter, never the wall
 //! clock, so the same run gives a byte-identical file. This type does the
 //! encoding only; the server puts it on its own writer thread.
@@ -76,6 +84,12 @@ pub fn recording_options() -> mcap::WriteOptions {
         .chunk_size(Some(4 * 1024 * 1024))
 }
 
+/// The MCAP writer options of a live session's working file: no chunks (the
+/// writer then keeps nothing per message or chunk) and so no compression.
+pub fn working_options() -> mcap::WriteOptions {
+    recording_options().use_chunks(false).compression(None)
+}
+
 /// The JSON Schema of `T` as channel schema bytes.
 pub fn schema_bytes<T: JsonSchema>() -> Result<Vec<u8>, RecordError> {
     serde_json::to_vec(&schemars::schema_for!(T)).map_err(|source| RecordError::Encode {
@@ -87,7 +101,16 @@ pub fn schema_bytes<T: JsonSchema>() -> Result<Vec<u8>, RecordError> {
 impl<W: Write + Seek> Recorder<W> {
     /// Start a recording on `w` (channels and schemas are written up front).
     pub fn new(w: W) -> Result<Self, RecordError> {
-        let mut writer = recording_options().create(w)?;
+        Self::with_options(w, recording_options())
+    }
+
+    /// Start a live session's working file on `w` (see the module docs).
+    pub fn live(w: W) -> Result<Self, RecordError> {
+        Self::with_options(w, working_options())
+    }
+
+    fn with_options(w: W, options: mcap::WriteOptions) -> Result<Self, RecordError> {
+        let mut writer = options.create(w)?;
         let none = BTreeMap::new();
         let mut add = |name: &str, topic: &str, schema: Vec<u8>| -> Result<u16, RecordError> {
             let id = writer.add_schema(name, "jsonschema", &schema)?;
@@ -189,13 +212,46 @@ impl<W: Write + Seek> Recorder<W> {
         Ok(())
     }
 
+    /// A message read from another recording of ours, written unchanged on
+    /// its topic's channel with the flushes the original had (after the
+    /// meta record, every [`FLUSH_EVERY_TICKS`] ticks), so that copying a
+    /// whole recording in order reproduces it. Topics that are not ours
+    /// are skipped.
+    pub fn copy(&mut self, topic: &str, log_time: u64, data: &[u8]) -> Result<(), RecordError> {
+        let channel = match topic {
+            topics::META => self.channels.meta,
+            topics::TICK => self.channels.tick,
+            topics::EVENT => self.channels.event,
+            topics::SUMMARY => self.channels.summary,
+            _ => return Ok(()),
+        };
+        self.sequence = self.sequence.wrapping_add(1);
+        let header = mcap::records::MessageHeader {
+            channel_id: channel,
+            sequence: self.sequence,
+            log_time,
+            publish_time: log_time,
+        };
+        self.writer.write_to_known_channel(&header, data)?;
+        if topic == topics::META {
+            self.writer.flush()?;
+        } else if topic == topics::TICK {
+            self.ticks_since_flush += 1;
+            if self.ticks_since_flush >= FLUSH_EVERY_TICKS {
+                self.writer.flush()?;
+                self.ticks_since_flush = 0;
+            }
+        }
+        Ok(())
+    }
+
     /// An event outside a tick (e.g. a control command between ticks).
     pub fn event(&mut self, time: SimTime, event: &Event) -> Result<(), RecordError> {
         self.put(self.channels.event, topics::EVENT, time, event)
     }
 
     /// End the current chunk and push it to the file (what is written is
-    /// then readable by another handle, e.g. [`super::reader::read_partial_ticks`]).
+    /// then readable by another handle).
     pub fn flush(&mut self) -> Result<(), RecordError> {
         self.writer.flush()?;
         self.ticks_since_flush = 0;

@@ -6,9 +6,13 @@
 //! a wake-up of the writer thread per tick was the largest single cost of
 //! a live session (futex wake and wait, two context switches), and the
 //! recorder flushes its chunk once a second anyway, so a killed process
-//! loses what it lost before — the last second. On `Finish` it adds the trial metrics to the summary,
-//! finishes the file, syncs it and renames `<id>.mcap.partial` to
-//! `<id>.mcap`, then answers on a oneshot channel.
+//! loses what it lost before — the last second. The session is written
+//! to a working file without chunks, `<id>.mcap.partial`, so the thread's
+//! memory stays flat however long the session (see the recorder's docs).
+//! On `Finish` it copies the working file into the chunked, compressed
+//! recording (through `<id>.mcap.repairing`), adds the trial metrics of the
+//! ticks read on the way to the summary, syncs it, renames it to
+//! `<id>.mcap`, removes the working file and answers on a oneshot channel.
 
 use std::fs::File;
 use std::io::BufWriter;
@@ -19,11 +23,12 @@ use tokio::sync::oneshot;
 
 use prometheus_client::metrics::counter::Counter;
 
-use super::reader::read_partial_ticks;
 use super::recorder::{RecordError, Recorder};
 use super::store::{SessionId, Store};
 use crate::session::batch::with_metrics;
-use crate::session::messages::{Event, MetaRecord, SummaryRecord, TickRecord};
+use crate::session::messages::{
+    Event, MetaRecord, SummaryRecord, TickRecord, normalise_ticks, topics,
+};
 use crate::session::metrics::trial_metrics;
 use crate::sim::time::SimTime;
 
@@ -86,9 +91,6 @@ pub enum WriterError {
     /// The writer thread is gone.
     #[error("the recording writer stopped")]
     Gone,
-    /// The ticks could not be read back for the summary.
-    #[error("reading the recording back: {0}")]
-    Reread(#[from] super::reader::ReadError),
 }
 
 /// The loop's end of the writer.
@@ -117,7 +119,7 @@ impl RecordingWriter {
             source,
         };
         let file = File::create(&path).map_err(io)?;
-        let mut recorder = Recorder::new(BufWriter::new(file))?;
+        let mut recorder = Recorder::live(BufWriter::new(file))?;
         recorder.meta(SimTime::default(), meta)?;
         let (tx, rx) = sync_channel::<Vec<WriterMsg>>(WRITER_QUEUE);
         let store = store.clone();
@@ -244,17 +246,14 @@ fn write_loop(
                 reply,
             } => {
                 let from = metrics_from.unwrap_or(u64::MAX);
-                let summary = match recorder.flush().map_err(WriterError::from).and_then(|()| {
-                    read_partial_ticks(&store.partial_path(id), from).map_err(WriterError::from)
-                }) {
-                    Ok(ticks) => with_metrics(*summary, &trial_metrics(&ticks, completed)),
-                    Err(e) => {
-                        tracing::error!(session = %id, "reading the ticks back for the summary: {e}");
-                        *summary
-                    }
+                let ended = Ending {
+                    time,
+                    summary: *summary,
+                    completed,
+                    metrics_from: from,
                 };
                 // The receiver may be gone (shutdown timeout); the file is done anyway.
-                let _ = reply.send(finish(recorder, time, summary, &store, id));
+                let _ = reply.send(finish(recorder, ended, &store, id));
                 return;
             }
         };
@@ -270,31 +269,73 @@ fn write_loop(
     tracing::error!(session = %id, "session loop ended without finishing its recording");
 }
 
-fn finish(
-    recorder: Recorder<BufWriter<File>>,
+/// How a session ended, for its recording.
+struct Ending {
     time: SimTime,
     summary: SummaryRecord,
+    completed: bool,
+    /// The run's first tick (after the last reset), for the metrics.
+    metrics_from: u64,
+}
+
+/// End the working file, then write the recording: every message of the
+/// working file copied in order into a chunked, compressed file, and the
+/// summary with the metrics of the run's ticks read back on the way (the
+/// writer keeps no ticks while the session runs). A crash in between
+/// leaves the working file, which the start-up repair recovers.
+fn finish(
+    mut working: Recorder<BufWriter<File>>,
+    ended: Ending,
     store: &Store,
     id: SessionId,
 ) -> Result<Finished, WriterError> {
+    working.flush()?;
+    // Dropping the MCAP writer writes the working file's footer.
+    drop(working);
     let partial = store.partial_path(id);
-    let io = |source| WriterError::Io {
-        path: partial.clone(),
-        source,
+    let out = store.repairing_path(id);
+    let io = |path: &PathBuf| {
+        let path = path.clone();
+        move |source| WriterError::Io { path, source }
     };
-    let writer = recorder.finish(time, &summary)?;
-    let file = writer.into_inner().map_err(|e| io(e.into_error()))?;
-    file.sync_all().map_err(io)?;
-    let bytes = file.metadata().map_err(io)?.len();
+    let bytes = std::fs::read(&partial).map_err(io(&partial))?;
+    let stream =
+        mcap::MessageStream::new_with_options(&bytes, mcap::read::Options::IgnoreEndMagic.into())
+            .map_err(RecordError::from)?;
+    let file = File::create(&out).map_err(io(&out))?;
+    let mut recording = Recorder::new(BufWriter::new(file))?;
+    let mut ticks: Vec<TickRecord> = Vec::new();
+    for message in stream {
+        let message = message.map_err(RecordError::from)?;
+        let topic = message.channel.topic.as_str();
+        if topic == topics::TICK && message.log_time >= ended.metrics_from {
+            match serde_json::from_slice(&message.data) {
+                Ok(tick) => ticks.push(tick),
+                Err(e) => tracing::error!(session = %id, "a recorded tick does not decode: {e}"),
+            }
+        }
+        recording.copy(topic, message.log_time, &message.data)?;
+    }
+    drop(bytes);
+    normalise_ticks(&mut ticks);
+    let summary = with_metrics(ended.summary, &trial_metrics(&ticks, ended.completed));
+    drop(ticks);
+    let file = recording
+        .finish(ended.time, &summary)?
+        .into_inner()
+        .map_err(|e| io(&out)(e.into_error()))?;
+    file.sync_all().map_err(io(&out))?;
+    let size = file.metadata().map_err(io(&out))?.len();
     drop(file);
-    let path = store.publish(&partial, id).map_err(|e| WriterError::Io {
+    let path = store.publish(&out, id).map_err(|e| WriterError::Io {
         path: e.path,
         source: e.source,
     })?;
+    std::fs::remove_file(&partial).map_err(io(&partial))?;
     Ok(Finished {
         summary,
         path,
-        bytes,
+        bytes: size,
     })
 }
 
@@ -323,6 +364,12 @@ mod tests {
             .unwrap_or_else(|e| panic!("{e}"));
         let mut base = 0;
         let mut after_reset = Vec::new();
+        // The same messages through a chunked recorder, for the file's bytes.
+        let mut direct =
+            Recorder::new(std::io::Cursor::new(Vec::new())).unwrap_or_else(|e| panic!("{e}"));
+        direct
+            .meta(SimTime::default(), &session.meta())
+            .unwrap_or_else(|e| panic!("{e}"));
         for (run, n) in [(0, 75usize), (1, 100)] {
             if run == 1 {
                 w.reset();
@@ -334,7 +381,9 @@ mod tests {
                 if run == 1 {
                     after_reset.push(t.clone());
                 }
-                w.tick(SimTime::from_ticks(base + t.tick), t, json);
+                let time = SimTime::from_ticks(base + t.tick);
+                direct.tick(time, &t).unwrap_or_else(|e| panic!("{e}"));
+                w.tick(time, t, json);
             }
             base += n as u64 + 1;
         }
@@ -347,5 +396,61 @@ mod tests {
         let m: TrialMetrics = crate::session::metrics::trial_metrics(&after_reset, false);
         assert!((m.duration_s - 100.0 / 30.0).abs() < 1e-9);
         assert!(finished.bytes > 0 && finished.path.exists());
+        // The working file is gone, and the recording is the file a chunked
+        // recorder writes for the same messages, byte for byte.
+        assert!(!store.partial_path(id).exists());
+        let direct = direct
+            .finish(session.run().state().time, &finished.summary)
+            .unwrap_or_else(|e| panic!("{e}"))
+            .into_inner();
+        let written = std::fs::read(&finished.path).unwrap_or_default();
+        assert_eq!(written.len(), direct.len());
+        assert!(written == direct, "the recording differs from a direct one");
+    }
+
+    /// The working file of a live session has no chunks, so its MCAP writer
+    /// keeps nothing per second of driving; it is readable while written.
+    #[test]
+    fn the_working_file_has_no_chunks_and_reads_while_open() {
+        let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
+        let path = dir.path().join("w.mcap.partial");
+        let file = File::create(&path).unwrap_or_else(|e| panic!("{e}"));
+        let course = Course::default_slalom().unwrap_or_else(|e| panic!("{e}"));
+        let spec = SessionSpec::new(Mode::Autopilot, course, ExpertChoice::D1, 5);
+        let mut session = spec.build(None).unwrap_or_else(|e| panic!("{e}"));
+        let mut rec = Recorder::live(BufWriter::new(file)).unwrap_or_else(|e| panic!("{e}"));
+        rec.meta(SimTime::default(), &session.meta())
+            .unwrap_or_else(|e| panic!("{e}"));
+        for _ in 0..65 {
+            let t = session.step();
+            rec.tick(SimTime::from_ticks(t.tick), &t)
+                .unwrap_or_else(|e| panic!("{e}"));
+        }
+        // Two flushes (at 30 and 60 ticks) have reached the file.
+        let bytes = std::fs::read(&path).unwrap_or_default();
+        let mut ticks = 0;
+        let mut chunks = 0;
+        let mut tick_channel = None;
+        for record in mcap::read::LinearReader::new_with_options(
+            &bytes,
+            mcap::read::Options::IgnoreEndMagic.into(),
+        )
+        .unwrap_or_else(|e| panic!("{e}"))
+        .map_while(Result::ok)
+        {
+            match record {
+                mcap::records::Record::Chunk { .. } => chunks += 1,
+                mcap::records::Record::Channel(c) if c.topic == topics::TICK => {
+                    tick_channel = Some(c.id)
+                }
+                mcap::records::Record::Message { header, .. }
+                    if Some(header.channel_id) == tick_channel =>
+                {
+                    ticks += 1
+                }
+                _ => {}
+            }
+        }
+        assert_eq!((chunks, ticks), (0, 60));
     }
 }

@@ -45,7 +45,7 @@ pub enum SpeedSpec {
     /// A smooth random profile in 15–60 km/h (cruise control).
     Random {
         /// Seed of the profile (default: the session's seed).
-        #[serde(default)]
+        #[serde(default, deserialize_with = "crate::wire::whole_u64_opt")]
         seed: Option<u64>,
     },
     /// Cruise control at one speed.
@@ -56,6 +56,7 @@ pub enum SpeedSpec {
     /// An explicit profile (cruise control).
     Profile {
         /// The profile.
+        #[serde(deserialize_with = "crate::wire::kind_tagged")]
         profile: SpeedProfile,
     },
     /// The driver's throttle and brake (trainee sessions with a person).

@@ -136,6 +136,7 @@ pub struct ConeRow {
     pub y_end_m: f64,
     /// Number of cones in the row (≥ 2), evenly spaced, ends included.
     #[schemars(range(min = 2))]
+    #[serde(deserialize_with = "crate::wire::whole_u32")]
     pub count: u32,
 }
 
