@@ -106,7 +106,9 @@ pub struct ListQuery {
     pub until: Option<String>,
     /// Only live (true) or only not live (false).
     pub live: Option<bool>,
-    /// At most this many (default and maximum 1000), newest first.
+    /// At most this many (default and maximum 1000; more is taken as 1000),
+    /// newest first.
+    #[schemars(range(max = 4_294_967_295u32))]
     pub limit: Option<u32>,
 }
 

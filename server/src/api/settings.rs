@@ -23,9 +23,15 @@ use crate::sim::plant::PlantParams;
 #[serde(untagged)]
 pub enum CourseChoice {
     /// `slalom`, `iso3888-1`, `iso3888-2`.
-    Name(String),
+    Name(#[schemars(schema_with = "builtin_name_schema")] String),
     /// A whole course (validated).
     Inline(Box<Course>),
+}
+
+/// The schema of a built-in course's name: one of [`BUILTIN_COURSES`].
+fn builtin_name_schema(_: &mut schemars::SchemaGenerator) -> schemars::Schema {
+    let names: Vec<&str> = BUILTIN_COURSES.iter().map(|(n, _)| *n).collect();
+    schemars::json_schema!({ "type": "string", "enum": names })
 }
 
 impl CourseChoice {
@@ -58,8 +64,13 @@ impl CourseChoice {
 pub struct CreateSession {
     /// Who drives.
     pub mode: Mode,
-    /// The trainee (default: the caller; trainees may only name themselves).
+    /// The trainee (default: the caller; trainees may only name themselves):
+    /// 1 to 64 characters, no control characters.
     #[serde(default)]
+    #[schemars(
+        length(min = 1, max = 64),
+        regex(pattern = r"^[^\u0000-\u001f\u007f-\u009f]*$")
+    )]
     pub trainee: Option<String>,
     /// Course (default `slalom`).
     #[serde(default)]

@@ -65,23 +65,30 @@ impl Default for AuthorityMode {
 pub struct FadingParams {
     /// RMS error at or below which authority falls to `authority_min`, rad
     /// (default 3°: about the resolution a trainee perceives on the rim).
+    #[schemars(range(min = 0.0))]
     pub error_low_rad: f64,
     /// RMS error at or above which authority rises to `authority_max`, rad
     /// (default 12°: a clearly wrong line through a cone gate).
+    #[schemars(range(min = 0.0))]
     pub error_high_rad: f64,
     /// Least authority, in [0, 1] (default 0.2: a good trainee still feels
     /// a hint of the expert instead of a sudden silence).
+    #[schemars(range(min = 0.0, max = 1.0))]
     pub authority_min: f64,
     /// Largest authority, in [0, 1] (default 1).
+    #[schemars(range(min = 0.0, max = 1.0))]
     pub authority_max: f64,
     /// Time constant of the exponentially weighted mean square error, s
     /// (default 2 s: about one lane change of the slalom).
+    #[schemars(extend("exclusiveMinimum" = 0.0))]
     pub window_s: f64,
     /// Fastest rise of authority, 1/s (default 0.5: full help back within
     /// 2 s of losing the line).
+    #[schemars(range(min = 0.0))]
     pub rise_per_s: f64,
     /// Fastest fall of authority, 1/s (default 0.1: help is withdrawn over
     /// ~8 s, slower than it returns, so fading is not felt as a jolt).
+    #[schemars(range(min = 0.0))]
     pub fall_per_s: f64,
 }
 

@@ -82,6 +82,7 @@ pub struct GuidanceSpec {
     pub mode: GuidanceChoice,
     /// Authority of `fixed`, in [0, 1] (default 1).
     #[serde(default)]
+    #[schemars(range(min = 0.0, max = 1.0))]
     pub authority: Option<f64>,
     /// Parameters of `fading` (default: the documented defaults).
     #[serde(default)]
