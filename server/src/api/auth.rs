@@ -177,8 +177,13 @@ impl Tickets {
 
     /// Use a ticket up: its caller, if it is unexpired and for `session`.
     pub fn redeem(&self, ticket: &str, session: SessionId) -> Result<Caller, ApiError> {
-        let t = self.held().remove(ticket).ok_or(ApiError::Unauthorized)?;
-        if t.expires <= Instant::now() || t.session != session {
+        let now = Instant::now();
+        let mut held = self.held();
+        let t = held.remove(ticket);
+        held.retain(|_, t| t.expires > now);
+        drop(held);
+        let t = t.ok_or(ApiError::Unauthorized)?;
+        if t.expires <= now || t.session != session {
             return Err(ApiError::Unauthorized);
         }
         Ok(t.caller)

@@ -46,9 +46,21 @@ use crate::wire;
 /// Most trials in one run (the paper's protocol is 17).
 pub const MAX_RUN_TRIALS: usize = 200;
 
-/// `POST /api/runs`.
+/// `POST /api/runs`. Rules across fields, in the schema too: no pedals (no
+/// person drives a run), and an autopilot always has guidance.
 #[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
+#[schemars(extend(
+    "not" = { "required": ["speed"], "properties": { "speed": {
+        "type": "object", "required": ["kind"], "properties": { "kind": { "const": "pedals" } } } } },
+    "allOf" = [{
+        "if": { "required": ["mode"], "properties": { "mode": { "const": "autopilot" } } },
+        "then": { "properties": { "guidance": { "anyOf": [
+            { "type": "null" },
+            { "not": { "const": "off" } }
+        ] } } }
+    }]
+))]
 pub struct CreateRun {
     /// Course (default `slalom`).
     #[serde(default)]

@@ -58,9 +58,25 @@ impl CourseChoice {
     }
 }
 
-/// `POST /api/sessions`.
+/// `POST /api/sessions`. The rules across fields are in the schema too:
+/// pedals only in a trainee session without a simulated driver (a person
+/// drives), and an autopilot always has guidance.
 #[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
+#[schemars(extend("allOf" = [
+    {
+        "if": { "required": ["speed"], "properties": { "speed": {
+            "type": "object", "required": ["kind"], "properties": { "kind": { "const": "pedals" } } } } },
+        "then": { "properties": { "mode": { "const": "trainee" }, "driver": { "type": "null" } } }
+    },
+    {
+        "if": { "required": ["mode"], "properties": { "mode": { "const": "autopilot" } } },
+        "then": { "properties": { "guidance": { "anyOf": [
+            { "type": "null" },
+            { "type": "object", "properties": { "mode": { "not": { "const": "off" } } } }
+        ] } } }
+    }
+]))]
 pub struct CreateSession {
     /// Who drives.
     pub mode: Mode,

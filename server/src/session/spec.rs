@@ -330,6 +330,15 @@ impl SessionSpec {
         self.course
             .validate()
             .map_err(|e| SpecError::Course(e.to_string()))?;
+        // Parameters given are checked even where they are not in force
+        // (fading parameters with fixed guidance, say): a wrong value is
+        // refused, never silently ignored.
+        if let Some(f) = &self.guidance.fading {
+            AuthorityMode::Fading(f.clone()).validate()?;
+        }
+        if let Some(authority) = self.guidance.authority {
+            AuthorityMode::Fixed { authority }.validate()?;
+        }
         let guidance = self.guidance_config();
         guidance.validate()?;
         Ok((guidance, self.speed_control()?))

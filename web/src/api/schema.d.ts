@@ -127,7 +127,10 @@ export interface paths {
                 path?: never;
                 cookie?: never;
             };
-            /** @description `POST /api/runs`. */
+            /**
+             * @description `POST /api/runs`. Rules across fields, in the schema too: no pedals (no
+             *     person drives a run), and an autopilot always has guidance.
+             */
             requestBody: {
                 content: {
                     "application/json": components["schemas"]["CreateRun"];
@@ -219,7 +222,10 @@ export interface paths {
         get: {
             parameters: {
                 query?: {
-                    /** @description At most this many (default and maximum 1000), newest first. */
+                    /**
+                     * @description At most this many (default and maximum 1000; more is taken as 1000),
+                     *     newest first.
+                     */
                     limit?: number;
                     /** @description Only live (true) or only not live (false). */
                     live?: boolean;
@@ -227,8 +233,6 @@ export interface paths {
                     mode?: components["schemas"]["Mode"];
                     /** @description Created at or after (RFC 3339). */
                     since?: string;
-                    /** @description (The WebSocket token parameter, ignored here.) */
-                    token?: string;
                     /** @description Only this trainee's. */
                     trainee?: string;
                     /** @description Created before (RFC 3339). */
@@ -271,7 +275,11 @@ export interface paths {
                 path?: never;
                 cookie?: never;
             };
-            /** @description `POST /api/sessions`. */
+            /**
+             * @description `POST /api/sessions`. The rules across fields are in the schema too:
+             *     pedals only in a trainee session without a simulated driver (a person
+             *     drives), and an autopilot always has guidance.
+             */
             requestBody: {
                 content: {
                     "application/json": components["schemas"]["CreateSession"];
@@ -1073,7 +1081,7 @@ export interface components {
             start: components["schemas"]["StartPose"];
         };
         /** @description A course: a built-in name or an inline course object. */
-        CourseChoice: string | components["schemas"]["Course"];
+        CourseChoice: ("slalom" | "iso3888-1" | "iso3888-2") | components["schemas"]["Course"];
         /** @description `201` body of `POST /api/sessions`. */
         CreatedSession: {
             /** @description What to draw: course, cones in hit-event order, the car. */
@@ -1085,7 +1093,10 @@ export interface components {
             /** @description Where to connect the WebSocket. */
             ws_url: string;
         };
-        /** @description `POST /api/runs`. */
+        /**
+         * @description `POST /api/runs`. Rules across fields, in the schema too: no pedals (no
+         *     person drives a run), and an autopilot always has guidance.
+         */
         CreateRun: {
             /**
              * @description Course (default `slalom`).
@@ -1125,8 +1136,12 @@ export interface components {
              * @description Number of trials, 1–200.
              */
             trials: number;
-        };
-        /** @description `POST /api/sessions`. */
+        } & unknown;
+        /**
+         * @description `POST /api/sessions`. The rules across fields are in the schema too:
+         *     pedals only in a trainee session without a simulated driver (a person
+         *     drives), and an autopilot always has guidance.
+         */
         CreateSession: {
             /**
              * @description Course (default `slalom`).
@@ -1162,11 +1177,12 @@ export interface components {
              */
             speed?: components["schemas"]["SpeedSpec"] | null;
             /**
-             * @description The trainee (default: the caller; trainees may only name themselves).
+             * @description The trainee (default: the caller; trainees may only name themselves):
+             *     1 to 64 characters, no control characters.
              * @default null
              */
             trainee?: string | null;
-        };
+        } & (unknown & unknown);
         /** @description A simulated driver by name. */
         DriverChoice: "novice" | "d1" | "d2" | "d3" | "d4";
         /** @description The safety envelope. */
@@ -1460,20 +1476,25 @@ export interface components {
         ListQuery: {
             /**
              * Format: uint32
-             * @description At most this many (default and maximum 1000), newest first.
+             * @description At most this many (default and maximum 1000; more is taken as 1000),
+             *     newest first.
              */
             limit?: number | null;
             /** @description Only live (true) or only not live (false). */
             live?: boolean | null;
             /** @description Only this mode. */
             mode?: components["schemas"]["Mode"] | null;
-            /** @description Created at or after (RFC 3339). */
+            /**
+             * Format: date-time
+             * @description Created at or after (RFC 3339).
+             */
             since?: string | null;
-            /** @description (The WebSocket token parameter, ignored here.) */
-            token?: string | null;
             /** @description Only this trainee's. */
             trainee?: string | null;
-            /** @description Created before (RFC 3339). */
+            /**
+             * Format: date-time
+             * @description Created before (RFC 3339).
+             */
             until?: string | null;
         };
         /** @description The start of a recording: everything needed to reproduce the run. */

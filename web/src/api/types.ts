@@ -24,6 +24,8 @@ export type CreateSessionResponse = S['CreatedSession'];
 export type Me = S['Caller'];
 export type CourseEntry = S['NamedCourse'];
 export type Course = S['Course'];
+/** A built-in course's name (the server lists them at `/api/courses`). */
+export type CourseName = Extract<S['CourseChoice'], string>;
 export type Geometry = S['Geometry'];
 export type Trace = S['Trace'];
 export type CreateRunBody = S['CreateRun'];

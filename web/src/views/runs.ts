@@ -5,7 +5,7 @@
 
 import { api, errorText } from '../api/client';
 import { listCourses } from '../api/courses';
-import type { BatchSummary, CreateRunBody, DriverChoice, ExpertChoice, GuidanceChoice, RunInfo, RunStarted, TrialResult } from '../api/types';
+import type { BatchSummary, CourseName, CreateRunBody, DriverChoice, ExpertChoice, GuidanceChoice, RunInfo, RunStarted, TrialResult } from '../api/types';
 import { h, setChildren, errorBox } from '../lib/dom';
 import { fmt } from '../lib/units';
 import { go, type Cleanup } from '../router';
@@ -13,7 +13,7 @@ import { go, type Cleanup } from '../router';
 const POLL_MS = 700;
 
 export interface RunChoices {
-  course: string;
+  course: CourseName;
   trials: number;
   mode: 'autopilot' | 'trainee';
   driver: DriverChoice;
@@ -146,7 +146,7 @@ export async function runsPage(root: HTMLElement): Promise<Cleanup | void> {
           try {
             const r = await api<RunStarted>('/api/runs', {
               method: 'POST',
-              body: runBody({ course: course.value, trials: Number(trials.value), mode: mode.value as RunChoices['mode'], driver: driver.value as DriverChoice, guidance: guidance.value as RunChoices['guidance'], speed: speed.value as RunChoices['speed'], kmh: Number(kmh.value), seed: Number(seed.value), expert: expert.value as ExpertChoice }),
+              body: runBody({ course: course.value as CourseName, trials: Number(trials.value), mode: mode.value as RunChoices['mode'], driver: driver.value as DriverChoice, guidance: guidance.value as RunChoices['guidance'], speed: speed.value as RunChoices['speed'], kmh: Number(kmh.value), seed: Number(seed.value), expert: expert.value as ExpertChoice }),
             });
             go(`/runs/${r.id}`);
           } catch (err) {

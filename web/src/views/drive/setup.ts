@@ -5,7 +5,7 @@
 import { api, errorText } from '../../api/client';
 import { listCourses } from '../../api/courses';
 import { rememberGeometry } from '../../api/sessions';
-import type { CreateSessionBody, CreateSessionResponse, ExpertChoice } from '../../api/types';
+import type { CourseName, CreateSessionBody, CreateSessionResponse, ExpertChoice } from '../../api/types';
 import { currentUser, isInstructor } from '../../app';
 import { h, errorBox } from '../../lib/dom';
 import { go } from '../../router';
@@ -14,7 +14,7 @@ import { EXPERTS } from '../runs';
 
 export interface SessionChoices {
   trainee: string;
-  course: string;
+  course: CourseName;
   guidance: 'fading' | 'fixed' | 'half' | 'off';
   speed: 'pedals' | 'constant' | 'random';
   kmh: number;
@@ -69,7 +69,7 @@ export async function setupView(root: HTMLElement): Promise<() => void> {
         try {
           const body = createBody({
             trainee: trainee.value.trim(),
-            course: courseSel.value,
+            course: courseSel.value as CourseName,
             guidance: guidance.value as SessionChoices['guidance'],
             speed: speed.value as SessionChoices['speed'],
             kmh: Number(kmh.value),
