@@ -176,6 +176,30 @@ async fn every_error_is_the_documented_json_body() {
         assert_eq!((a.status, a.code()), (status, Some(code)), "{method} {uri}");
         assert!(a.is_json_error(), "{method} {uri}: {:?}", a.body);
     }
+    // A malformed inline course names what is wrong with it.
+    let a = api
+        .call(
+            "POST",
+            "/api/sessions",
+            ines.as_deref(),
+            Some(json!({ "mode": "demo", "course": { "name": "x", "road": {} } })),
+        )
+        .await;
+    let message = a.body["error"]["message"].as_str().unwrap_or_default();
+    assert!(
+        message.contains("inline course: missing field `x_start_m`"),
+        "{message}"
+    );
+    // A tag that is a number is refused, not taken as a variant's index.
+    let a = api
+        .call(
+            "POST",
+            "/api/sessions",
+            ines.as_deref(),
+            Some(json!({ "mode": "demo", "speed": { "kind": 1, "kmh": 30 } })),
+        )
+        .await;
+    assert_eq!(a.code(), Some("bad_request"), "{:?}", a.body);
     let a = api.call("PUT", "/api/me", ines.as_deref(), None).await;
     assert_eq!(
         a.headers.get("allow").and_then(|v| v.to_str().ok()),

@@ -9,8 +9,11 @@ and the server's resident memory: idle before, at the end of the load, and
 every 5 s for 60 s after it. The next mode's load runs while the last one's
 memory is being watched (two servers, so the figures do not mix).
 
-Criterion: no 5xx, no check failure, and the RSS at the end of the watch
-within `--rss-ratio` (2) of the idle RSS.
+Criterion: no 5xx, no failure of the conformance checks (the responses'
+status codes, content types, schemas and headers, and invalid requests
+refused), and the RSS at the end of the watch within `--rss-ratio` (2) of
+the idle RSS. Schema-valid requests the server refuses are reported;
+`--strict` counts them too.
 
 The file is not named schemathesis.py, which would shadow the package."""
 
@@ -28,6 +31,12 @@ from common import (INSTRUCTOR_TOKEN, LOCAL_CONFIG, OUT_DIR, TOKENS_CONFIG, TRAI
                     mib, print_table, rss_bytes, write_result)
 
 ST = Path(sys.executable).with_name("schemathesis")
+# Reported, not counted without --strict: schema-valid requests the server
+# refuses. What is left of them are rules JSON Schema cannot say (an inline
+# course's geometry, a profile's times and speeds of equal length) and the
+# WebSocket route, which a plain HTTP request can only get its documented
+# 426 from; docs/robustness.md lists them.
+REPORTED_ONLY = {"positive_data_acceptance"}
 IDLE_SETTLE_S = 3.0
 MAX_DISTINCT = 8  # distinct answers kept per failure group, each with its request
 
@@ -160,6 +169,8 @@ def main() -> int:
     p.add_argument("--every-s", type=float, default=5, help="RSS sampling period after the load")
     p.add_argument("--rss-ratio", type=float, default=2.0, help="allowed RSS after the watch / idle")
     p.add_argument("--out", type=Path, default=OUT_DIR)
+    p.add_argument("--strict", action="store_true",
+                   help="also fail on schema-valid requests the server refuses")
     args = p.parse_args()
 
     watchers: list[threading.Thread] = []
@@ -182,7 +193,9 @@ def main() -> int:
         for r in m["runs"]:
             by_check.update(r["failures_by_check"])
         m["failures_by_check"] = dict(by_check)
-        m["passed"] = (m["five_xx"] == 0 and not by_check and m["alive_after"]
+        counted = {c: n for c, n in by_check.items() if args.strict or c not in REPORTED_ONLY}
+        m["counted_failures"] = counted
+        m["passed"] = (m["five_xx"] == 0 and not counted and m["alive_after"]
                        and m["settled_ratio"] <= args.rss_ratio)
         passed &= m["passed"]
         rows = [("cases run", m["cases"]), ("5xx answers", m["five_xx"])]
@@ -200,8 +213,9 @@ def main() -> int:
                       f"\n      {ex.get('curl', '')[:400]}")
     write_result("schemathesis", {
         "passed": passed, "modes": modes, "seconds_per_mode": args.seconds, "seed": args.seed,
-        "criterion": f"0 x 5xx, 0 check failures, RSS {args.watch_s:.0f} s after load "
-                     f"<= {args.rss_ratio} x idle"}, args.out)
+        "criterion": f"0 x 5xx, 0 failures of the conformance checks"
+                     f"{' and of every other check' if args.strict else ''}, RSS "
+                     f"{args.watch_s:.0f} s after load <= {args.rss_ratio} x idle"}, args.out)
     return 0 if passed else 1
 
 

@@ -19,13 +19,28 @@ use crate::sim::course::{BUILTIN_COURSES, Course};
 use crate::sim::plant::PlantParams;
 
 /// A course: a built-in name or an inline course object.
-#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
+#[derive(Debug, Clone, Serialize, JsonSchema)]
 #[serde(untagged)]
 pub enum CourseChoice {
     /// `slalom`, `iso3888-1`, `iso3888-2`.
     Name(#[schemars(schema_with = "builtin_name_schema")] String),
     /// A whole course (validated).
     Inline(Box<Course>),
+}
+
+/// A string is a name; anything else must be a course, and when it is not,
+/// the error says why (an untagged enum would only say that no variant
+/// matched).
+impl<'de> Deserialize<'de> for CourseChoice {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        use serde::de::Error;
+        match serde_json::Value::deserialize(d)? {
+            serde_json::Value::String(name) => Ok(Self::Name(name)),
+            v => serde_json::from_value::<Course>(v)
+                .map(|c| Self::Inline(Box::new(c)))
+                .map_err(|e| D::Error::custom(format!("inline course: {e}"))),
+        }
+    }
 }
 
 /// The schema of a built-in course's name: one of [`BUILTIN_COURSES`].

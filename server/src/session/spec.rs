@@ -51,6 +51,7 @@ pub enum SpeedSpec {
     /// Cruise control at one speed.
     Constant {
         /// km/h.
+        #[schemars(range(min = 0.0))]
         kmh: f64,
     },
     /// An explicit profile (cruise control).
@@ -61,8 +62,9 @@ pub enum SpeedSpec {
     },
     /// The driver's throttle and brake (trainee sessions with a person).
     Pedals {
-        /// Speed at the start, m/s (default 0).
+        /// Speed at the start, m/s (default 0), at most 60 km/h.
         #[serde(default)]
+        #[schemars(range(min = 0.0, max = MAX_INITIAL_SPEED_MPS))]
         initial_speed_mps: f64,
     },
 }

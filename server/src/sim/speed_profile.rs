@@ -51,13 +51,16 @@ pub enum SpeedProfile {
     /// One speed throughout.
     Constant {
         /// Target speed, m/s.
+        #[schemars(range(min = 0.0))]
         speed_mps: f64,
     },
     /// Knots joined by smoothstep segments; held after the last knot.
     Knots {
         /// Knot times, s, strictly increasing, starting at 0.
+        #[schemars(length(min = 1))]
         times_s: Vec<f64>,
-        /// Speed at each knot, m/s.
+        /// Speed at each knot, m/s (as many as times).
+        #[schemars(length(min = 1), extend("items" = { "type": "number", "minimum": 0.0 }))]
         speeds_mps: Vec<f64>,
     },
 }
