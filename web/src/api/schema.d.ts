@@ -1752,7 +1752,7 @@ export interface components {
         } | {
             /** @constant */
             kind: "knots";
-            /** @description Speed at each knot, m/s. */
+            /** @description Speed at each knot, m/s (as many as times). */
             speeds_mps: number[];
             /** @description Knot times, s, strictly increasing, starting at 0. */
             times_s: number[];
@@ -1783,7 +1783,7 @@ export interface components {
         } | {
             /**
              * Format: double
-             * @description Speed at the start, m/s (default 0).
+             * @description Speed at the start, m/s (default 0), at most 60 km/h.
              * @default 0
              */
             initial_speed_mps?: number;
