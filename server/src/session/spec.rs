@@ -50,8 +50,8 @@ pub enum SpeedSpec {
     },
     /// Cruise control at one speed.
     Constant {
-        /// km/h.
-        #[schemars(range(min = 0.0))]
+        /// km/h, at most 150.
+        #[schemars(range(min = 0.0, max = 150.0))]
         kmh: f64,
     },
     /// An explicit profile (cruise control).

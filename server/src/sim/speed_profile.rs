@@ -50,8 +50,8 @@ impl Default for RandomProfileSpec {
 pub enum SpeedProfile {
     /// One speed throughout.
     Constant {
-        /// Target speed, m/s.
-        #[schemars(range(min = 0.0))]
+        /// Target speed, m/s, at most 150 km/h.
+        #[schemars(range(min = 0.0, max = MAX_TARGET_SPEED_MPS))]
         speed_mps: f64,
     },
     /// Knots joined by smoothstep segments; held after the last knot.
@@ -59,8 +59,11 @@ pub enum SpeedProfile {
         /// Knot times, s, strictly increasing, starting at 0.
         #[schemars(length(min = 1))]
         times_s: Vec<f64>,
-        /// Speed at each knot, m/s (as many as times).
-        #[schemars(length(min = 1), extend("items" = { "type": "number", "minimum": 0.0 }))]
+        /// Speed at each knot, m/s, at most 150 km/h (as many as times).
+        #[schemars(
+            length(min = 1),
+            extend("items" = { "type": "number", "minimum": 0.0, "maximum": MAX_TARGET_SPEED_MPS })
+        )]
         speeds_mps: Vec<f64>,
     },
 }
@@ -180,6 +183,11 @@ impl SpeedProfile {
     }
 }
 
+/// Highest target speed a profile may ask for, m/s (150 km/h: well above
+/// what any cone course is driven at; beyond it the simulation is not a
+/// car any more).
+pub const MAX_TARGET_SPEED_MPS: f64 = 150.0 / 3.6;
+
 fn check_speed(index: usize, v: f64) -> Result<(), SpeedProfileError> {
     if !v.is_finite() {
         return Err(SpeedProfileError::Point {
@@ -191,6 +199,12 @@ fn check_speed(index: usize, v: f64) -> Result<(), SpeedProfileError> {
         return Err(SpeedProfileError::Point {
             index,
             reason: "speed is negative",
+        });
+    }
+    if v > MAX_TARGET_SPEED_MPS {
+        return Err(SpeedProfileError::Point {
+            index,
+            reason: "speed is above 150 km/h",
         });
     }
     Ok(())

@@ -1746,13 +1746,13 @@ export interface components {
             kind: "constant";
             /**
              * Format: double
-             * @description Target speed, m/s.
+             * @description Target speed, m/s, at most 150 km/h.
              */
             speed_mps: number;
         } | {
             /** @constant */
             kind: "knots";
-            /** @description Speed at each knot, m/s (as many as times). */
+            /** @description Speed at each knot, m/s, at most 150 km/h (as many as times). */
             speeds_mps: number[];
             /** @description Knot times, s, strictly increasing, starting at 0. */
             times_s: number[];
@@ -1772,7 +1772,7 @@ export interface components {
             kind: "constant";
             /**
              * Format: double
-             * @description km/h.
+             * @description km/h, at most 150.
              */
             kmh: number;
         } | {
