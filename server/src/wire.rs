@@ -5,7 +5,8 @@
 //!   take a variant's index, so `{"kind": 0}` would pass as the first
 //!   variant);
 //! - a whole number may be written `5.0` (JSON Schema's `integer` is any
-//!   number without a fractional part), up to 2^53.
+//!   number without a fractional part), below 2^64 (every such `f64` above
+//!   2^53 is a whole number; it is taken as written).
 //!
 //! Use with `#[serde(deserialize_with = "…")]` on the fields that hold
 //! such values.
@@ -14,9 +15,8 @@ use serde::de::{DeserializeOwned, Error};
 use serde::{Deserialize, Deserializer};
 use serde_json::Value;
 
-/// Largest whole number a JSON number written with a fraction part holds
-/// exactly.
-const MAX_EXACT: f64 = 9_007_199_254_740_992.0;
+/// 2^64: the first whole number a `u64` cannot hold.
+const TWO_TO_64: f64 = 18_446_744_073_709_551_616.0;
 
 fn tagged<T: DeserializeOwned, E: Error>(v: Value) -> Result<T, E> {
     if let Some(tag) = v.get("kind")
@@ -47,7 +47,7 @@ fn whole<E: Error>(v: &Value) -> Result<u64, E> {
         return Ok(n);
     }
     match v.as_f64() {
-        Some(f) if f.fract() == 0.0 && (0.0..=MAX_EXACT).contains(&f) => Ok(f as u64),
+        Some(f) if f.fract() == 0.0 && (0.0..TWO_TO_64).contains(&f) => Ok(f as u64),
         _ => Err(E::custom(format!("expected a whole number ≥ 0, got `{v}`"))),
     }
 }
@@ -134,8 +134,16 @@ mod tests {
         assert_eq!(seed("18548"), Ok(Some(18548)));
         assert_eq!(seed("18548.0"), Ok(Some(18548)));
         assert_eq!(seed("9007199254740992.0"), Ok(Some(1 << 53)));
+        assert_eq!(seed("1.2e19"), Ok(Some(12_000_000_000_000_000_000)));
         assert_eq!(seed("null"), Ok(None));
-        for bad in ["1.5", "-1", "-1.0", "1e300", "\"7\""] {
+        for bad in [
+            "1.5",
+            "-1",
+            "-1.0",
+            "1e300",
+            "18446744073709551616.0",
+            "\"7\"",
+        ] {
             assert!(seed(bad).is_err(), "{bad}");
         }
     }

@@ -103,6 +103,7 @@ pub struct StartPose {
 #[serde(deny_unknown_fields)]
 pub struct ConeSet {
     /// Human-readable name, e.g. "set 1".
+    #[schemars(length(min = 1))]
     pub name: String,
     /// Entry edge of the area, metres.
     pub x_start_m: f64,
@@ -145,6 +146,7 @@ pub struct ConeRow {
 #[serde(deny_unknown_fields)]
 pub struct Course {
     /// Short identifier, e.g. "slalom".
+    #[schemars(length(min = 1))]
     pub name: String,
     /// What the course is and where its dimensions come from.
     #[serde(default)]
