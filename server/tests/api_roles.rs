@@ -1,88 +1,13 @@
 //! Role × route matrix, in-process (`app(state)` + `oneshot`): who gets
 //! which status on every route, with the stable error codes.
 
+mod common;
+
 use std::time::Duration;
 
-use axum::body::Body;
-use axum::http::{Request, StatusCode};
-use drivecoach::api::config::ServerConfig;
-use drivecoach::api::{AppState, app};
+use axum::http::StatusCode;
+use common::{ANN, Api, BAD, INES, TOM};
 use serde_json::{Value, json};
-use tower::ServiceExt;
-
-const INES: &str = "instructor-ines-000000";
-const TOM: &str = "trainee-tom-0000000000";
-const ANN: &str = "trainee-ann-0000000000";
-const BAD: &str = "not-a-token-0000000000";
-
-fn config() -> ServerConfig {
-    let toml = format!(
-        r#"
-[auth]
-mode = "tokens"
-[[auth.tokens]]
-token = "{INES}"
-role = "instructor"
-name = "ines"
-[[auth.tokens]]
-token = "{TOM}"
-role = "trainee"
-name = "tom"
-[[auth.tokens]]
-token = "{ANN}"
-role = "trainee"
-name = "ann"
-"#
-    );
-    match ServerConfig::parse(&toml, "test") {
-        Ok(c) => c,
-        Err(e) => panic!("config: {e}"),
-    }
-}
-
-struct Api {
-    state: AppState,
-    _dir: tempfile::TempDir,
-}
-
-impl Api {
-    fn new() -> Self {
-        let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
-        let state = AppState::open(dir.path(), config(), None, None)
-            .unwrap_or_else(|e| panic!("state: {e}"));
-        Self { state, _dir: dir }
-    }
-
-    async fn call(
-        &self,
-        method: &str,
-        uri: &str,
-        token: Option<&str>,
-        body: Option<Value>,
-    ) -> (StatusCode, Value) {
-        let mut req = Request::builder().method(method).uri(uri);
-        if let Some(t) = token {
-            req = req.header("authorization", format!("Bearer {t}"));
-        }
-        let body = match body {
-            Some(b) => {
-                req = req.header("content-type", "application/json");
-                Body::from(b.to_string())
-            }
-            None => Body::empty(),
-        };
-        let res = app(self.state.clone())
-            .oneshot(req.body(body).unwrap_or_else(|e| panic!("{e}")))
-            .await
-            .unwrap_or_else(|e| match e {});
-        let status = res.status();
-        let bytes = axum::body::to_bytes(res.into_body(), 1 << 24)
-            .await
-            .unwrap_or_default();
-        let value = serde_json::from_slice(&bytes).unwrap_or(Value::Null);
-        (status, value)
-    }
-}
 
 fn session_body() -> Value {
     json!({ "mode": "trainee", "expert": "d1" })
@@ -116,7 +41,7 @@ async fn finished_run(api: &Api, token: &str) -> (String, String) {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn role_by_route_matrix() {
-    let api = Api::new();
+    let api = Api::new("");
     let (_, live) = api
         .call("POST", "/api/sessions", Some(TOM), Some(session_body()))
         .await;
@@ -283,7 +208,7 @@ async fn role_by_route_matrix() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn bad_requests_have_stable_codes() {
-    let api = Api::new();
+    let api = Api::new("");
     let cases = [
         ("/api/sessions/not-an-id", S400, "invalid_id"),
         (

@@ -5,130 +5,28 @@
 //! status and `Retry-After`, and the RFC 6455 close codes for protocol
 //! faults, sent as raw frames built from the RFC's byte layout.
 
+mod common;
+
 use std::time::Duration;
 
 use axum::body::Body;
-use axum::http::{HeaderMap, Request, StatusCode};
-use drivecoach::api::config::ServerConfig;
-use drivecoach::api::{AppState, app};
+use axum::http::{Request, StatusCode};
+use common::{ANN, Answer, Api, INES, TOM};
+use drivecoach::api::app;
 use serde_json::{Value, json};
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
 use tokio::net::TcpStream;
-use tower::ServiceExt;
 
-const INES: &str = "instructor-ines-000000";
-const TOM: &str = "trainee-tom-0000000000";
-const ANN: &str = "trainee-ann-0000000000";
-
-fn config(quotas: &str) -> ServerConfig {
-    let toml = format!(
-        r#"
-[auth]
-mode = "tokens"
-[[auth.tokens]]
-token = "{INES}"
-role = "instructor"
-name = "ines"
-[[auth.tokens]]
-token = "{TOM}"
-role = "trainee"
-name = "tom"
-[[auth.tokens]]
-token = "{ANN}"
-role = "trainee"
-name = "ann"
-[quotas]
-{quotas}
-"#
-    );
-    ServerConfig::parse(&toml, "test").unwrap_or_else(|e| panic!("config: {e}"))
-}
-
-struct Api {
-    state: AppState,
-    _dir: tempfile::TempDir,
-}
-
-/// A response: status, headers, the body as JSON (`Null` if it is not).
-struct Answer {
-    status: StatusCode,
-    headers: HeaderMap,
-    body: Value,
-}
-
-impl Answer {
-    fn code(&self) -> Option<&str> {
-        self.body["error"]["code"].as_str()
-    }
-
-    fn is_json_error(&self) -> bool {
-        let ct = self
-            .headers
-            .get("content-type")
-            .and_then(|v| v.to_str().ok());
-        ct == Some("application/json")
-            && self.body["error"]["code"].is_string()
-            && self.body["error"]["message"].is_string()
-    }
-}
-
-impl Api {
-    fn new(quotas: &str) -> Self {
-        let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
-        let state = AppState::open(dir.path(), config(quotas), None, None)
-            .unwrap_or_else(|e| panic!("state: {e}"));
-        Self { state, _dir: dir }
-    }
-
-    async fn send(&self, req: axum::http::request::Builder, body: Body) -> Answer {
-        let res = app(self.state.clone())
-            .oneshot(req.body(body).unwrap_or_else(|e| panic!("{e}")))
-            .await
-            .unwrap_or_else(|e| match e {});
-        let status = res.status();
-        let headers = res.headers().clone();
-        let bytes = axum::body::to_bytes(res.into_body(), 1 << 24)
-            .await
-            .unwrap_or_default();
-        let body = serde_json::from_slice(&bytes).unwrap_or(Value::Null);
-        Answer {
-            status,
-            headers,
-            body,
-        }
-    }
-
-    async fn call(
-        &self,
-        method: &str,
-        uri: &str,
-        auth: Option<&str>,
-        body: Option<Value>,
-    ) -> Answer {
-        let mut req = Request::builder().method(method).uri(uri);
-        if let Some(a) = auth {
-            req = req.header("authorization", a);
-        }
-        let body = match body {
-            Some(b) => {
-                req = req.header("content-type", "application/json");
-                Body::from(b.to_string())
-            }
-            None => Body::empty(),
-        };
-        self.send(req, body).await
-    }
-}
-
-fn bearer(t: &str) -> Option<String> {
-    Some(format!("Bearer {t}"))
+/// A server whose `[quotas]` section is `quotas`.
+fn with_quotas(quotas: &str) -> Api {
+    Api::new(&format!("[quotas]\n{quotas}"))
 }
 
 async fn create_session(api: &Api, token: &str) -> Answer {
-    api.call(
+    api.answer(
         "POST",
         "/api/sessions",
-        bearer(token).as_deref(),
+        Some(token),
         Some(json!({ "mode": "trainee", "expert": "d1" })),
     )
     .await
@@ -141,7 +39,7 @@ fn long_run(trials: usize) -> Value {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn every_error_is_the_documented_json_body() {
     let api = Api::new("");
-    let ines = bearer(INES);
+    let ines = Some(INES);
     let cases = [
         // An extractor's rejection (a query that does not parse).
         (
@@ -172,16 +70,16 @@ async fn every_error_is_the_documented_json_body() {
         ("GET", "/api/nowhere", StatusCode::NOT_FOUND, "not_found"),
     ];
     for (method, uri, status, code) in cases {
-        let a = api.call(method, uri, ines.as_deref(), None).await;
+        let a = api.answer(method, uri, ines, None).await;
         assert_eq!((a.status, a.code()), (status, Some(code)), "{method} {uri}");
         assert!(a.is_json_error(), "{method} {uri}: {:?}", a.body);
     }
     // A malformed inline course names what is wrong with it.
     let a = api
-        .call(
+        .answer(
             "POST",
             "/api/sessions",
-            ines.as_deref(),
+            ines,
             Some(json!({ "mode": "demo", "course": { "name": "x", "road": {} } })),
         )
         .await;
@@ -192,19 +90,16 @@ async fn every_error_is_the_documented_json_body() {
     );
     // A tag that is a number is refused, not taken as a variant's index.
     let a = api
-        .call(
+        .answer(
             "POST",
             "/api/sessions",
-            ines.as_deref(),
+            ines,
             Some(json!({ "mode": "demo", "speed": { "kind": 1, "kmh": 30 } })),
         )
         .await;
     assert_eq!(a.code(), Some("bad_request"), "{:?}", a.body);
-    let a = api.call("PUT", "/api/me", ines.as_deref(), None).await;
-    assert_eq!(
-        a.headers.get("allow").and_then(|v| v.to_str().ok()),
-        Some("GET,HEAD")
-    );
+    let a = api.answer("PUT", "/api/me", ines, None).await;
+    assert_eq!(a.header("allow"), Some("GET,HEAD"));
     // The body limit layer answers from the Content-Length alone.
     let big = vec![b' '; 300 * 1024];
     let req = Request::builder()
@@ -226,7 +121,7 @@ async fn bearer_in_any_case_and_no_token_in_rest_urls() {
     let api = Api::new("");
     for scheme in ["Bearer", "bearer", "BEARER"] {
         let a = api
-            .call("GET", "/api/me", Some(&format!("{scheme} {TOM}")), None)
+            .request("GET", "/api/me", Some(&format!("{scheme} {TOM}")), None)
             .await;
         assert_eq!(
             (a.status, a.body["name"].as_str()),
@@ -235,12 +130,12 @@ async fn bearer_in_any_case_and_no_token_in_rest_urls() {
         );
     }
     let a = api
-        .call("GET", "/api/me", Some(&format!("Basic {TOM}")), None)
+        .request("GET", "/api/me", Some(&format!("Basic {TOM}")), None)
         .await;
     assert_eq!(a.status, StatusCode::UNAUTHORIZED);
     // `?token=` is not a credential on plain REST routes.
     let a = api
-        .call("GET", &format!("/api/me?token={TOM}"), None, None)
+        .answer("GET", &format!("/api/me?token={TOM}"), None, None)
         .await;
     assert_eq!(
         (a.status, a.code()),
@@ -249,7 +144,7 @@ async fn bearer_in_any_case_and_no_token_in_rest_urls() {
     let created = create_session(&api, TOM).await;
     let id = created.body["id"].as_str().unwrap_or_default().to_owned();
     let a = api
-        .call(
+        .answer(
             "GET",
             &format!("/api/sessions/{id}?token={TOM}"),
             None,
@@ -259,19 +154,19 @@ async fn bearer_in_any_case_and_no_token_in_rest_urls() {
     assert_eq!(a.status, StatusCode::UNAUTHORIZED);
     // Tickets: only for sessions the caller may see.
     let a = api
-        .call(
+        .answer(
             "POST",
             &format!("/api/sessions/{id}/ws-ticket"),
-            bearer(ANN).as_deref(),
+            Some(ANN),
             None,
         )
         .await;
     assert_eq!(a.status, StatusCode::NOT_FOUND);
     let a = api
-        .call(
+        .answer(
             "POST",
             &format!("/api/sessions/{id}/ws-ticket"),
-            bearer(TOM).as_deref(),
+            Some(TOM),
             None,
         )
         .await;
@@ -283,7 +178,7 @@ async fn bearer_in_any_case_and_no_token_in_rest_urls() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn live_sessions_per_trainee_quota() {
-    let api = Api::new("live_sessions_per_trainee = 2");
+    let api = with_quotas("live_sessions_per_trainee = 2");
     for _ in 0..2 {
         assert_eq!(create_session(&api, TOM).await.status, StatusCode::CREATED);
     }
@@ -294,13 +189,7 @@ async fn live_sessions_per_trainee_quota() {
     );
     assert!(refused.is_json_error());
     // Retry after the watchdog's grace: the time an unjoined session holds its place.
-    assert_eq!(
-        refused
-            .headers
-            .get("retry-after")
-            .and_then(|v| v.to_str().ok()),
-        Some("30")
-    );
+    assert_eq!(refused.header("retry-after"), Some("30"));
     let message = refused.body["error"]["message"]
         .as_str()
         .unwrap_or_default();
@@ -315,42 +204,21 @@ async fn live_sessions_per_trainee_quota() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn runs_per_caller_quota() {
-    let api = Api::new("runs_per_caller = 1");
+    let api = with_quotas("runs_per_caller = 1");
     let first = api
-        .call(
-            "POST",
-            "/api/runs",
-            bearer(TOM).as_deref(),
-            Some(long_run(200)),
-        )
+        .answer("POST", "/api/runs", Some(TOM), Some(long_run(200)))
         .await;
     assert_eq!(first.status, StatusCode::ACCEPTED, "{:?}", first.body);
     let second = api
-        .call(
-            "POST",
-            "/api/runs",
-            bearer(TOM).as_deref(),
-            Some(long_run(1)),
-        )
+        .answer("POST", "/api/runs", Some(TOM), Some(long_run(1)))
         .await;
     assert_eq!(
         (second.status, second.code()),
         (StatusCode::TOO_MANY_REQUESTS, Some("quota_exceeded"))
     );
-    assert_eq!(
-        second
-            .headers
-            .get("retry-after")
-            .and_then(|v| v.to_str().ok()),
-        Some("10")
-    );
+    assert_eq!(second.header("retry-after"), Some("10"));
     let other = api
-        .call(
-            "POST",
-            "/api/runs",
-            bearer(ANN).as_deref(),
-            Some(long_run(1)),
-        )
+        .answer("POST", "/api/runs", Some(ANN), Some(long_run(1)))
         .await;
     assert_eq!(other.status, StatusCode::ACCEPTED);
     api.state.shutdown().await;
@@ -358,26 +226,16 @@ async fn runs_per_caller_quota() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn trials_per_caller_per_hour_quota() {
-    let api = Api::new("trials_per_caller_per_hour = 5");
+    let api = with_quotas("trials_per_caller_per_hour = 5");
     let a = api
-        .call(
-            "POST",
-            "/api/runs",
-            bearer(TOM).as_deref(),
-            Some(long_run(3)),
-        )
+        .answer("POST", "/api/runs", Some(TOM), Some(long_run(3)))
         .await;
     assert_eq!(a.status, StatusCode::ACCEPTED);
     // Wait for it to end, so only the hourly count can refuse the next one.
     let id = a.body["id"].as_str().unwrap_or_default().to_owned();
     for _ in 0..600 {
         let r = api
-            .call(
-                "GET",
-                &format!("/api/runs/{id}"),
-                bearer(TOM).as_deref(),
-                None,
-            )
+            .answer("GET", &format!("/api/runs/{id}"), Some(TOM), None)
             .await;
         if r.body["status"] != "running" {
             break;
@@ -385,32 +243,20 @@ async fn trials_per_caller_per_hour_quota() {
         tokio::time::sleep(Duration::from_millis(50)).await;
     }
     let over = api
-        .call(
-            "POST",
-            "/api/runs",
-            bearer(TOM).as_deref(),
-            Some(long_run(3)),
-        )
+        .answer("POST", "/api/runs", Some(TOM), Some(long_run(3)))
         .await;
     assert_eq!(
         (over.status, over.code()),
         (StatusCode::TOO_MANY_REQUESTS, Some("quota_exceeded"))
     );
     let retry: u64 = over
-        .headers
-        .get("retry-after")
-        .and_then(|v| v.to_str().ok())
+        .header("retry-after")
         .and_then(|v| v.parse().ok())
         .unwrap_or(0);
     assert!((3500..=3600).contains(&retry), "Retry-After {retry}");
     // Two more still fit in the hour.
     let fits = api
-        .call(
-            "POST",
-            "/api/runs",
-            bearer(TOM).as_deref(),
-            Some(long_run(2)),
-        )
+        .answer("POST", "/api/runs", Some(TOM), Some(long_run(2)))
         .await;
     assert_eq!(fits.status, StatusCode::ACCEPTED);
     api.state.shutdown().await;
@@ -419,7 +265,7 @@ async fn trials_per_caller_per_hour_quota() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn the_disk_floor_refuses_sessions_and_runs() {
     // A floor of 1 EiB: no disk here has that much free.
-    let api = Api::new("min_free_disk_mib = 1099511627776");
+    let api = with_quotas("min_free_disk_mib = 1099511627776");
     let s = create_session(&api, TOM).await;
     assert_eq!(
         (s.status, s.code()),
@@ -427,27 +273,20 @@ async fn the_disk_floor_refuses_sessions_and_runs() {
     );
     assert!(s.is_json_error());
     let r = api
-        .call(
-            "POST",
-            "/api/runs",
-            bearer(TOM).as_deref(),
-            Some(long_run(1)),
-        )
+        .answer("POST", "/api/runs", Some(TOM), Some(long_run(1)))
         .await;
     assert_eq!(
         (r.status, r.code()),
         (StatusCode::INSUFFICIENT_STORAGE, Some("store_full"))
     );
     // Refused before anything was made.
-    let list = api
-        .call("GET", "/api/sessions", bearer(INES).as_deref(), None)
-        .await;
+    let list = api.answer("GET", "/api/sessions", Some(INES), None).await;
     assert_eq!(list.body.as_array().map(Vec::len), Some(0));
 }
 
 async fn ticket(api: &Api, id: String) -> String {
     let path = format!("/api/sessions/{id}/ws-ticket");
-    let a = api.call("POST", &path, bearer(TOM).as_deref(), None).await;
+    let a = api.answer("POST", &path, Some(TOM), None).await;
     a.body["ticket"].as_str().unwrap_or_default().to_owned()
 }
 

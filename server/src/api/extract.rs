@@ -76,8 +76,8 @@ impl OperationOutput for McapFile {
 /// extractors that are not ours) is rewritten into it, keeping the status
 /// and headers (`Allow` of a 405, say). Handlers never need their own fix.
 pub async fn json_errors(req: Request, next: Next) -> Response {
-    let method = req.method().to_string();
-    let path: String = req.uri().path().chars().take(200).collect();
+    // Kept for the error's words; formatted only when there is an error.
+    let (method, uri) = (req.method().clone(), req.uri().clone());
     let res = next.run(req).await;
     let status = res.status();
     let is_json = res
@@ -89,10 +89,14 @@ pub async fn json_errors(req: Request, next: Next) -> Response {
         return res;
     }
     let (parts, body) = res.into_parts();
+    let path: String = uri.path().chars().take(200).collect();
     let error = match status {
         StatusCode::PAYLOAD_TOO_LARGE => ApiError::PayloadTooLarge(MAX_BODY_BYTES),
         StatusCode::REQUEST_TIMEOUT => ApiError::Timeout,
-        StatusCode::METHOD_NOT_ALLOWED => ApiError::MethodNotAllowed { method, path },
+        StatusCode::METHOD_NOT_ALLOWED => ApiError::MethodNotAllowed {
+            method: method.to_string(),
+            path,
+        },
         StatusCode::NOT_FOUND => ApiError::NoRoute(path),
         s if s.is_client_error() => {
             // A rejection's text names what was wrong; keep it (bounded).

@@ -204,10 +204,14 @@ impl<W: Write + Seek> Recorder<W> {
         for event in &tick.events {
             self.put(self.channels.event, topics::EVENT, time, event)?;
         }
+        self.tick_written()
+    }
+
+    /// Count a tick; flush the chunk every [`FLUSH_EVERY_TICKS`].
+    fn tick_written(&mut self) -> Result<(), RecordError> {
         self.ticks_since_flush += 1;
         if self.ticks_since_flush >= FLUSH_EVERY_TICKS {
-            self.writer.flush()?;
-            self.ticks_since_flush = 0;
+            self.flush()?;
         }
         Ok(())
     }
@@ -233,16 +237,11 @@ impl<W: Write + Seek> Recorder<W> {
             publish_time: log_time,
         };
         self.writer.write_to_known_channel(&header, data)?;
-        if topic == topics::META {
-            self.writer.flush()?;
-        } else if topic == topics::TICK {
-            self.ticks_since_flush += 1;
-            if self.ticks_since_flush >= FLUSH_EVERY_TICKS {
-                self.writer.flush()?;
-                self.ticks_since_flush = 0;
-            }
+        match topic {
+            topics::META => Ok(self.writer.flush()?),
+            topics::TICK => self.tick_written(),
+            _ => Ok(()),
         }
-        Ok(())
     }
 
     /// An event outside a tick (e.g. a control command between ticks).
