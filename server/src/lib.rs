@@ -8,7 +8,8 @@
 //! 3. `guidance` — the PD law, authority, the torque envelope
 //! 4. `session` — spec → session, the live machine, the batch executor
 //! 5. `recording` — MCAP recorder, reader, repair, writer thread, store
-//! 6. `dataset`, `report` — training data and the evaluation, as batches
+//! 6. `dataset`, `report`, `training` — training data, the evaluation,
+//!    training programs and simulated learners, as batches
 //! 7. `api` — the axum shell; `cli` — the `drivecoach` subcommands
 //!
 //! The binary in `main.rs` only wires them.
@@ -22,4 +23,5 @@ pub mod recording;
 pub mod report;
 pub mod session;
 pub mod sim;
+pub mod training;
 pub mod wire;

@@ -14,7 +14,10 @@ use super::recorder::{SUMMARY_SCHEMA_NAME, recording_options, schema_bytes};
 use crate::session::batch::with_metrics;
 use crate::session::messages::{Event, MetaRecord, SummaryRecord, TickRecord, topics};
 use crate::session::metrics::trial_metrics;
+use crate::session::verdict::Judge;
 use crate::sim::collision::{Footprint, off_road};
+use crate::sim::course::Course;
+use crate::sim::plant::PlantParams;
 use crate::sim::time::SimTime;
 
 /// Why a recording could not be repaired.
@@ -242,7 +245,20 @@ pub fn summary_of(all: &[TickRecord], meta: Option<&MetaRecord>) -> SummaryRecor
     // Counts and peaks that the trial metrics already hold in the
     // summary's units come from them; speeds and the wheel angle are kept
     // in SI here (the metrics hold km/h and degrees).
-    let scored = trial_metrics(ticks, completed);
+    let slalom = Course::default_slalom().ok();
+    let default_plant = PlantParams::default();
+    let judge = match (meta, &slalom) {
+        (Some(m), _) => Judge {
+            course: &m.course,
+            plant: &m.plant,
+        },
+        (None, Some(c)) => Judge {
+            course: c,
+            plant: &default_plant,
+        },
+        (None, None) => unreachable!("the embedded slalom loads"),
+    };
+    let scored = trial_metrics(ticks, &judge);
     let speeds = ticks.iter().map(|t| t.car.speed_mps);
     let summary = SummaryRecord {
         completed,
@@ -262,8 +278,17 @@ pub fn summary_of(all: &[TickRecord], meta: Option<&MetaRecord>) -> SummaryRecor
             .fold(0.0, |m, t| f64::max(m, t.wheel.angle_rad.abs())),
         peak_lateral_accel_mps2: scored.peak_lateral_accel_mps2,
         metrics: BTreeMap::from([("repaired".to_owned(), 1.0)]),
+        verdict: None,
+        assistance: None,
+        score: None,
     };
-    with_metrics(summary, &scored)
+    let mut summary = with_metrics(summary, &scored);
+    // Without the recording's course the verdict would judge the wrong
+    // road: leave it out, keep what the ticks alone tell.
+    if meta.is_none() {
+        (summary.completed, summary.verdict, summary.score) = (completed, None, None);
+    }
+    summary
 }
 
 #[cfg(test)]

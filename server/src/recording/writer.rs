@@ -30,6 +30,7 @@ use crate::session::messages::{
     Event, MetaRecord, SummaryRecord, TickRecord, normalise_ticks, topics,
 };
 use crate::session::metrics::trial_metrics;
+use crate::session::verdict::Judge;
 use crate::sim::time::SimTime;
 
 /// Ticks sent to the writer at once: one second, the recorder's flush
@@ -305,9 +306,16 @@ fn finish(
     let file = File::create(&out).map_err(io(&out))?;
     let mut recording = Recorder::new(BufWriter::new(file))?;
     let mut ticks: Vec<TickRecord> = Vec::new();
+    let mut meta: Option<MetaRecord> = None;
     for message in stream {
         let message = message.map_err(RecordError::from)?;
         let topic = message.channel.topic.as_str();
+        if topic == topics::META && meta.is_none() {
+            match serde_json::from_slice(&message.data) {
+                Ok(m) => meta = Some(m),
+                Err(e) => tracing::error!(session = %id, "the recorded meta does not decode: {e}"),
+            }
+        }
         if topic == topics::TICK && message.log_time >= ended.metrics_from {
             match serde_json::from_slice(&message.data) {
                 Ok(tick) => ticks.push(tick),
@@ -318,7 +326,20 @@ fn finish(
     }
     drop(bytes);
     normalise_ticks(&mut ticks);
-    let summary = with_metrics(ended.summary, &trial_metrics(&ticks, ended.completed));
+    let summary = match &meta {
+        Some(m) => {
+            let judge = Judge {
+                course: &m.course,
+                plant: &m.plant,
+            };
+            with_metrics(ended.summary, &trial_metrics(&ticks, &judge))
+        }
+        // Never written without a meta; without one, no verdict.
+        None => SummaryRecord {
+            completed: ended.completed,
+            ..ended.summary
+        },
+    };
     drop(ticks);
     let file = recording
         .finish(ended.time, &summary)?
@@ -391,9 +412,10 @@ mod tests {
             .finish(session.run().state().time, session.summary(), false)
             .await
             .unwrap_or_else(|e| panic!("{e}"));
-        let expected = with_metrics(session.summary(), &trial_metrics(&after_reset, false));
+        let judge = session.run().judge();
+        let expected = with_metrics(session.summary(), &trial_metrics(&after_reset, &judge));
         assert_eq!(finished.summary, expected);
-        let m: TrialMetrics = crate::session::metrics::trial_metrics(&after_reset, false);
+        let m: TrialMetrics = crate::session::metrics::trial_metrics(&after_reset, &judge);
         assert!((m.duration_s - 100.0 / 30.0).abs() < 1e-9);
         assert!(finished.bytes > 0 && finished.path.exists());
         // The working file is gone, and the recording is the file a chunked

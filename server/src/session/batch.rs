@@ -140,6 +140,10 @@ pub enum Next<R, S> {
 /// The summary with the trial metrics added to its `metrics` map (the
 /// numeric ones, by field name), as every finished recording carries them.
 pub fn with_metrics(mut summary: SummaryRecord, metrics: &TrialMetrics) -> SummaryRecord {
+    summary.completed = metrics.completed;
+    summary.verdict = Some(metrics.verdict.clone());
+    summary.assistance = Some(metrics.assistance);
+    summary.score = Some(metrics.score);
     if let Ok(serde_json::Value::Object(m)) = serde_json::to_value(metrics) {
         for (k, v) in m {
             if let Some(x) = v.as_f64() {
@@ -214,7 +218,7 @@ fn stop_after(lane: &Lane<impl Sized>) -> Option<StopReason> {
 
 fn ran<S>(lane: Lane<S>, reason: StopReason) -> (usize, Ran<S>) {
     let Lane { index, job, ticks } = lane;
-    let metrics = trial_metrics(&ticks, job.session.finished());
+    let metrics = trial_metrics(&ticks, &job.session.run().judge());
     let summary = with_metrics(job.session.summary(), &metrics);
     (
         index,
@@ -561,13 +565,27 @@ pub(crate) mod tests {
         peak_deg: f64,
         reversals: f64,
     ) -> TrialMetrics {
+        let passed = completed && cones_hit == 0;
         TrialMetrics {
             completed,
+            verdict: crate::session::verdict::Verdict {
+                passed,
+                completed,
+                reasons: Vec::new(),
+                omitted: 0,
+            },
+            assistance: crate::session::verdict::Assistance {
+                hands_off_s: 0.0,
+                guidance_work_share: 0.0,
+                assisted: false,
+            },
+            score: if passed { 90 } else { 40 },
             cones_hit,
             sets_entered: 0,
             duration_s: 20.0,
             speed_min_kmh: 15.0,
             speed_max_kmh: 60.0,
+            mean_speed_kmh: 37.5,
             peak_wheel_angle_deg: peak_deg,
             rms_steering_rate_degps: 10.0,
             reversal_rate_per_min: reversals,

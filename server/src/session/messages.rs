@@ -272,8 +272,20 @@ pub struct MetaRecord {
 /// The end of a recording: the run's metrics.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct SummaryRecord {
-    /// The car crossed the finish line.
+    /// The car crossed the finish line (on the road, in recordings with a
+    /// `verdict`).
     pub completed: bool,
+    /// Pass or fail, and why; absent in recordings made before verdicts
+    /// (judge them again from their ticks).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub verdict: Option<crate::session::verdict::Verdict>,
+    /// Hands-off time and guidance's share of the steering work; absent in
+    /// older recordings.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub assistance: Option<crate::session::verdict::Assistance>,
+    /// 0–100, following the verdict; absent in older recordings.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub score: Option<u32>,
     /// Control ticks run.
     pub ticks: u64,
     /// Duration, s.

@@ -11,6 +11,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::messages::{Event, TickRecord};
+use super::verdict::{Assistance, Judge, Verdict, assistance, score};
 use crate::sim::time::TICK_HZ;
 
 /// Reversal gap of SAE J2944's steering reversal rate, rad.
@@ -21,8 +22,14 @@ pub const REVERSAL_FILTER_HZ: f64 = 0.6;
 /// The metrics of one trial.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct TrialMetrics {
-    /// Crossed the finish line.
+    /// Crossed the finish line on the road (the verdict's `completed`).
     pub completed: bool,
+    /// Pass or fail, and why (`session::verdict`).
+    pub verdict: Verdict,
+    /// Hands-off time and guidance's share of the steering work.
+    pub assistance: Assistance,
+    /// 0–100, following the verdict (`session::verdict::score`).
+    pub score: u32,
     /// Distinct cones touched.
     pub cones_hit: u32,
     /// Set areas entered.
@@ -33,6 +40,9 @@ pub struct TrialMetrics {
     pub speed_min_kmh: f64,
     /// Highest speed, km/h.
     pub speed_max_kmh: f64,
+    /// Mean speed, km/h (selects the speed band of progress charts).
+    #[serde(default)]
+    pub mean_speed_kmh: f64,
     /// Largest |steering-wheel angle|, deg.
     pub peak_wheel_angle_deg: f64,
     /// RMS steering-wheel rate, deg/s.
@@ -117,8 +127,9 @@ fn rms(values: impl Iterator<Item = f64>) -> f64 {
     if n == 0 { 0.0 } else { (sum / n as f64).sqrt() }
 }
 
-/// Score a run.
-pub fn trial_metrics(ticks: &[TickRecord], completed: bool) -> TrialMetrics {
+/// Score a run (its ticks from tick 0 to the end) on the judge's course.
+pub fn trial_metrics(ticks: &[TickRecord], judge: &Judge<'_>) -> TrialMetrics {
+    let verdict = judge.verdict(ticks);
     let hz = f64::from(TICK_HZ);
     let angles: Vec<f64> = ticks.iter().map(|t| t.wheel.angle_rad).collect();
     let filtered = lowpass(&angles, REVERSAL_FILTER_HZ, hz);
@@ -135,8 +146,19 @@ pub fn trial_metrics(ticks: &[TickRecord], completed: bool) -> TrialMetrics {
         .map(|w| ((w[1].car.lateral_accel_mps2 - w[0].car.lateral_accel_mps2) * hz).abs())
         .fold(0.0, f64::max);
     let speeds = ticks.iter().map(|t| t.car.speed_mps * 3.6);
+    let with_expert = ticks
+        .iter()
+        .filter(|t| t.expert_angle_rad.is_some())
+        .count();
+    let rms_error = rms(ticks
+        .iter()
+        .filter_map(|t| t.expert_angle_rad.map(|e| t.wheel.angle_rad - e)))
+    .to_degrees();
     TrialMetrics {
-        completed,
+        completed: verdict.completed,
+        score: score(&verdict, (with_expert > 0).then_some(rms_error)),
+        verdict,
+        assistance: assistance(ticks),
         cones_hit: count(|e| matches!(e, Event::ConeHit { .. })),
         sets_entered: count(|e| matches!(e, Event::SetEntered { .. })),
         duration_s: ticks.len() as f64 / hz,
@@ -145,7 +167,12 @@ pub fn trial_metrics(ticks: &[TickRecord], completed: bool) -> TrialMetrics {
         } else {
             speeds.clone().fold(f64::INFINITY, f64::min)
         },
-        speed_max_kmh: speeds.fold(0.0, f64::max),
+        speed_max_kmh: speeds.clone().fold(0.0, f64::max),
+        mean_speed_kmh: if ticks.is_empty() {
+            0.0
+        } else {
+            speeds.sum::<f64>() / ticks.len() as f64
+        },
         peak_wheel_angle_deg: angles
             .iter()
             .fold(0.0_f64, |m, a| m.max(a.abs()))
@@ -160,10 +187,7 @@ pub fn trial_metrics(ticks: &[TickRecord], completed: bool) -> TrialMetrics {
             .iter()
             .fold(0.0, |m, t| f64::max(m, t.car.lateral_accel_mps2.abs())),
         peak_lateral_jerk_mps3: jerk,
-        rms_error_vs_expert_deg: rms(ticks
-            .iter()
-            .filter_map(|t| t.expert_angle_rad.map(|e| t.wheel.angle_rad - e)))
-        .to_degrees(),
+        rms_error_vs_expert_deg: rms_error,
         mean_authority: if ticks.is_empty() {
             0.0
         } else {

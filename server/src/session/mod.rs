@@ -8,6 +8,7 @@
 //! - `live`: [`live::Session::step`], pure
 //! - `machine`: the live lifecycle — commands and ticks in, outputs out
 //! - `batch`: the executor of every batch of trials
+//! - `verdict`: pass/fail with reasons, assistance, the score
 //! - `run`, `metrics`, `messages`, `watchdog`
 //!
 //! Nothing here does I/O: recording, transport and scheduling are the
@@ -22,4 +23,5 @@ pub mod messages;
 pub mod metrics;
 pub mod run;
 pub mod spec;
+pub mod verdict;
 pub mod watchdog;

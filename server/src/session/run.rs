@@ -186,12 +186,24 @@ impl Run {
         events
     }
 
-    /// The summary record of the run so far.
+    /// The judge of this run's ticks (its course and car).
+    pub fn judge(&self) -> crate::session::verdict::Judge<'_> {
+        crate::session::verdict::Judge {
+            course: &self.course,
+            plant: &self.params,
+        }
+    }
+
+    /// The summary record of the run so far (no verdict: that is judged
+    /// from the ticks, `session::metrics::trial_metrics`).
     pub fn summary(&self) -> SummaryRecord {
         let st = &self.stats;
         let tick = self.state.time.tick();
         SummaryRecord {
             completed: self.finished,
+            verdict: None,
+            assistance: None,
+            score: None,
             ticks: tick,
             duration_s: self.state.time.seconds(),
             cones_hit: st.cones_hit,
