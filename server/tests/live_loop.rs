@@ -47,6 +47,7 @@ fn rig(initial_speed_mps: f64) -> Rig {
         expert: Some(ExpertChoice::D1),
         driver: None,
         seed: Some(7),
+        program: None,
     };
     let parsed = req
         .parse("tess", false)

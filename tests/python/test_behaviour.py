@@ -37,9 +37,22 @@ def before():
     return json.loads(FIXTURE.read_text())
 
 
+# Added to each trial's metrics since the fixture was made.
+NEW_METRICS = ("verdict", "assistance", "score", "mean_speed_kmh")
+
+
+def as_before(trials, before):
+    """The trials' metrics restricted to the keys the fixture has, after
+    checking the ones added since are there."""
+    for t in trials:
+        assert all(k in t for k in NEW_METRICS), sorted(t)
+    return [{k: t[k] for k in b} for t, b in zip(trials, before)]
+
+
 @pytest.mark.parametrize("name", ["d1", "trainee", "demo"])
 def test_synthetic_expert_runs_are_bit_identical(now, before, name):
-    assert now["runs"][name]["metrics"] == before["runs"][name]["metrics"]
+    old = before["runs"][name]["metrics"]
+    assert as_before(now["runs"][name]["metrics"], old) == old
     assert now["runs"][name]["recordings"] == before["runs"][name]["recordings"]
 
 
@@ -49,7 +62,8 @@ def test_the_dataset_is_bit_identical(now, before):
 
 
 def test_cnn_run_keeps_its_outcome_and_metrics(now, before):
-    old, new = before["runs"]["cnn"]["metrics"], now["runs"]["cnn"]["metrics"]
+    old = before["runs"]["cnn"]["metrics"]
+    new = as_before(now["runs"]["cnn"]["metrics"], old)
     assert len(new) == len(old) == 17
     for a, b in zip(old, new):
         for k in EXACT_OUTCOME:

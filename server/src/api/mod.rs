@@ -21,6 +21,7 @@ pub mod live;
 pub mod metrics;
 pub mod misc;
 pub mod openapi;
+pub mod programs;
 pub mod protocol;
 pub mod quotas;
 pub mod recover;

@@ -20,10 +20,11 @@ use tower_http::trace::TraceLayer;
 
 use super::error::{ApiError, ErrorBody};
 use super::extract::json_errors;
+use super::programs::ProgramView;
 use super::protocol::{ClientMsg, ServerMsg};
 use super::runs::{RunStarted, RunView};
 use super::sessions::{CreatedSession, SessionView, Trace};
-use super::{AppState, MAX_BODY_BYTES, REQUEST_TIMEOUT, misc, runs, sessions, ws};
+use super::{AppState, MAX_BODY_BYTES, REQUEST_TIMEOUT, misc, programs, runs, sessions, ws};
 use crate::session::messages::Geometry;
 use axum::Json;
 
@@ -114,6 +115,71 @@ fn routes() -> ApiRouter<AppState> {
                          Keeps long-lived tokens out of URLs and logs.",
                     )
                     .tag("sessions")
+            }),
+        )
+        .api_route(
+            "/api/progress",
+            get_with(programs::curves, |o| {
+                o.summary("A trainee's learning curves, per course, guidance and speed band")
+                    .tag("assessment")
+            }),
+        )
+        .api_route(
+            "/api/programs",
+            post_with(programs::create, |o| {
+                o.summary("Define a training program (instructors)")
+                    .response::<201, Json<ProgramView>>()
+                    .tag("programs")
+            })
+            .get_with(programs::list, |o| {
+                o.summary("Programs (trainees: those they are enrolled in)")
+                    .tag("programs")
+            }),
+        )
+        .api_route(
+            "/api/programs/schema",
+            get_with(programs::schema, |o| {
+                o.summary("JSON Schema of a program document").tag("programs")
+            }),
+        )
+        .api_route(
+            "/api/programs/next",
+            get_with(programs::next, |o| {
+                o.summary("A trainee's next step in each program it is enrolled in")
+                    .tag("programs")
+            }),
+        )
+        .api_route(
+            "/api/programs/{id}",
+            get_with(programs::get_one, |o| o.summary("A program").tag("programs")).merge(
+                delete_with(programs::delete, |o| {
+                    o.summary("Delete a program and its enrolments (instructors; sessions stay)")
+                        .response::<204, ()>()
+                        .tag("programs")
+                }),
+            ),
+        )
+        .api_route(
+            "/api/programs/{id}/enrolments",
+            post_with(programs::enrol, |o| {
+                o.summary("Enrol a trainee (instructors); 201 new, 200 already enrolled")
+                    .response::<201, Json<ProgramView>>()
+                    .tag("programs")
+            }),
+        )
+        .api_route(
+            "/api/programs/{id}/enrolments/{trainee}",
+            delete_with(programs::unenrol, |o| {
+                o.summary("Remove an enrolment (instructors)")
+                    .response::<204, ()>()
+                    .tag("programs")
+            }),
+        )
+        .api_route(
+            "/api/programs/{id}/progress",
+            get_with(programs::progress, |o| {
+                o.summary("Each trainee's steps and baseline / post-test / retention, and the group's with 95 % intervals")
+                    .tag("programs")
             }),
         )
         .api_route(

@@ -76,6 +76,7 @@ fn repair_one(store: &Store, index: &Index, id: SessionId) -> Result<(), RepairO
             summary: None,
             run_id: None,
             recording_bytes: None,
+            program: None,
         })?;
     }
     index.finish(id, SessionState::Aborted, &repaired.summary, bytes)?;

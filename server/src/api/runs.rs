@@ -299,6 +299,7 @@ impl RunContext {
             summary: None,
             run_id: Some(self.run_id),
             recording_bytes: None,
+            program: None,
         };
         self.index.put(&row)?;
         let partial = self.store.partial_path(id);

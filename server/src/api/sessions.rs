@@ -17,15 +17,16 @@ use super::AppState;
 use super::auth::Caller;
 use super::error::{ApiError, ApiResult};
 use super::extract::{ApiJson, ApiPath, ApiQuery};
-use super::index::{Filter, SessionRow};
+use super::index::{Filter, ProgramStep, SessionRow, guidance_of};
 use super::live::LiveSession;
-use super::settings::{CreateSession, SessionSettings};
+use super::programs;
+use super::settings::{CourseChoice, CreateSession, SessionSettings};
 use crate::recording::reader::{read_tick_records, read_topic};
 use crate::recording::store::SessionId;
 use crate::recording::writer::RecordingWriter;
 use crate::session::machine::{LiveMachine, SessionState};
 use crate::session::messages::{Event, Geometry, MetaRecord, SummaryRecord, TickRecord, topics};
-use crate::session::spec::{Mode, SpecError};
+use crate::session::spec::{GuidanceChoice, Mode, SpecError};
 
 /// Most sessions one listing returns.
 pub const MAX_LIST: u32 = 1000;
@@ -75,6 +76,10 @@ pub struct SessionView {
     pub run_id: Option<SessionId>,
     /// Recording size once finished, bytes.
     pub recording_bytes: Option<u64>,
+    /// The guidance mode in force (from the settings).
+    pub guidance: GuidanceChoice,
+    /// The training-program step it was driven as.
+    pub program: Option<ProgramStep>,
 }
 
 /// `201` body of `POST /api/sessions`.
@@ -106,6 +111,22 @@ pub struct ListQuery {
     pub until: Option<String>,
     /// Only live (true) or only not live (false).
     pub live: Option<bool>,
+    /// Only on this course (its listed name).
+    #[schemars(length(min = 1, max = 200))]
+    pub course: Option<String>,
+    /// Only with this guidance.
+    pub guidance: Option<GuidanceChoice>,
+    /// Only passed (true) or failed (false) runs; runs without a verdict
+    /// (live, or recorded before verdicts) match neither.
+    pub passed: Option<bool>,
+    /// Only assisted (true) or unassisted (false) runs.
+    pub assisted: Option<bool>,
+    /// Only the runs of this training program (its id).
+    #[schemars(
+        regex(pattern = r"^[0-9a-f]{8}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{12}$"),
+        extend("format" = "uuid")
+    )]
+    pub program: Option<String>,
     /// At most this many (default and maximum 1000; more is taken as 1000),
     /// newest first.
     #[schemars(range(max = 4_294_967_295u32))]
@@ -146,10 +167,12 @@ pub fn view(row: SessionRow, live: Option<&LiveSession>) -> SessionView {
         created_at: rfc3339(row.created_at_ms),
         state,
         live: live.is_some(),
+        guidance: guidance_of(&row.settings),
         settings: row.settings,
         summary: row.summary,
         run_id: row.run_id,
         recording_bytes: row.recording_bytes,
+        program: row.program,
     }
 }
 
@@ -205,6 +228,7 @@ pub async fn create(
         .hub
         .admit(&caller.name, per_trainee, state.config.watchdog.grace_s)?;
     state.config.quotas.check_disk(state.store.dir())?;
+    let (req, program) = with_program_step(&state, &caller, req).await?;
     let parsed = req.parse(&caller.name, state.model.is_some())?;
     let session = parsed
         .spec
@@ -227,6 +251,7 @@ pub async fn create(
         summary: None,
         run_id: None,
         recording_bytes: None,
+        program,
     };
     let meta: MetaRecord = session.meta();
     let (store, index, dropped, put) = (
@@ -261,6 +286,46 @@ pub async fn create(
     Ok((StatusCode::CREATED, Json(body)))
 }
 
+/// A request naming a program becomes the trainee's next step of it:
+/// its course, guidance and speed filled in.
+async fn with_program_step(
+    state: &AppState,
+    caller: &Caller,
+    mut req: CreateSession,
+) -> ApiResult<(CreateSession, Option<ProgramStep>)> {
+    let Some(program) = req.program.take() else {
+        return Ok((req, None));
+    };
+    let program_id =
+        SessionId::parse(&program).map_err(|e| ApiError::BadRequest(format!("program: {e}")))?;
+    if req.mode != Mode::Trainee {
+        return Err(ApiError::BadRequest(
+            "program: a program step is driven in `trainee` mode".into(),
+        ));
+    }
+    if req.course.is_some() || req.guidance.is_some() || req.speed.is_some() || req.driver.is_some()
+    {
+        return Err(ApiError::BadRequest(
+            "program: the step sets course, guidance and speed; give none of them (nor a driver)"
+                .into(),
+        ));
+    }
+    let trainee = req.trainee.clone().unwrap_or_else(|| caller.name.clone());
+    let index = state.index.clone();
+    let (_, next) =
+        blocking(move || programs::next_for_session(&index, program_id, &trainee)).await?;
+    req.course = Some(CourseChoice::Name(next.course.clone()));
+    req.guidance = Some(next.guidance.clone());
+    req.speed = Some(next.speed.clone());
+    Ok((
+        req,
+        Some(ProgramStep {
+            program_id,
+            step: next.step,
+        }),
+    ))
+}
+
 /// `GET /api/sessions`.
 pub async fn list(
     State(state): State<AppState>,
@@ -282,6 +347,16 @@ pub async fn list(
             .map(|s| parse_time("until", s))
             .transpose()?,
         limit: q.limit.unwrap_or(MAX_LIST).min(MAX_LIST),
+        course: q.course,
+        guidance: q.guidance,
+        passed: q.passed,
+        assisted: q.assisted,
+        program_id: q
+            .program
+            .as_deref()
+            .map(SessionId::parse)
+            .transpose()
+            .map_err(|e| ApiError::BadRequest(format!("program: {e}")))?,
     };
     let index = state.index.clone();
     let rows = blocking(move || index.list(&filter).map_err(ApiError::internal)).await?;

@@ -90,6 +90,16 @@ impl CourseChoice {
             { "type": "null" },
             { "type": "object", "properties": { "mode": { "not": { "const": "off" } } } }
         ] } } }
+    },
+    {
+        "if": { "required": ["program"], "properties": { "program": { "type": "string" } } },
+        "then": { "properties": {
+            "mode": { "const": "trainee" },
+            "course": { "type": "null" },
+            "guidance": { "type": "null" },
+            "speed": { "type": "null" },
+            "driver": { "type": "null" }
+        } }
     }
 ]))]
 pub struct CreateSession {
@@ -121,6 +131,14 @@ pub struct CreateSession {
     /// Seed of the session's randomness (default: random).
     #[serde(default, deserialize_with = "wire::whole_u64_opt")]
     pub seed: Option<u64>,
+    /// Drive the trainee's next step of this training program (its id):
+    /// course, guidance and speed come from the step, so none is given.
+    #[serde(default)]
+    #[schemars(
+        regex(pattern = r"^[0-9a-f]{8}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{12}$"),
+        extend("format" = "uuid")
+    )]
+    pub program: Option<String>,
 }
 
 /// The settings in force, as stored with a session and shown by the API.

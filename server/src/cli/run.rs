@@ -25,6 +25,9 @@ use crate::sim::plant::PlantParams;
 use crate::sim::speed_profile::SpeedProfile;
 use crate::sim::time::SimTime;
 
+/// Fail reasons printed per trial (the JSON has them all).
+const MAX_REASONS_SHOWN: usize = 5;
+
 /// Arguments of `drivecoach run`.
 #[derive(Debug, clap::Args)]
 pub struct RunArgs {
@@ -213,8 +216,28 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
             trial, metrics: m, ..
         } in &lines
         {
+            let verdict = if m.verdict.passed { "PASS" } else { "FAIL" };
+            let assisted = if m.assistance.assisted {
+                "  assisted"
+            } else {
+                ""
+            };
             println!(
-                "trial {trial:3}  completed {:5}  cones {:2}  speed {:4.1}–{:4.1} km/h  peak θ {:5.1}°  rms θ̇ {:5.1}°/s  reversals {:5.1}/min  peak a_y {:4.2} m/s²  peak jerk {:5.1} m/s³",
+                "trial {trial:3}  {verdict}  score {:3}{assisted}  hands off {:.1} s  guidance work {:.0} %",
+                m.score,
+                m.assistance.hands_off_s,
+                100.0 * m.assistance.guidance_work_share
+            );
+            for r in m.verdict.reasons.iter().take(MAX_REASONS_SHOWN) {
+                println!("            {:6.2} s  {}", r.time_s, r.text);
+            }
+            let more = m.verdict.reasons.len().saturating_sub(MAX_REASONS_SHOWN)
+                + m.verdict.omitted as usize;
+            if more > 0 {
+                println!("            … and {more} more");
+            }
+            println!(
+                "            completed {:5}  cones {:2}  speed {:4.1}–{:4.1} km/h  peak θ {:5.1}°  rms θ̇ {:5.1}°/s  reversals {:5.1}/min  peak a_y {:4.2} m/s²  peak jerk {:5.1} m/s³",
                 m.completed,
                 m.cones_hit,
                 m.speed_min_kmh,
@@ -239,8 +262,10 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     } else {
         let s = &report.summary;
         println!(
-            "{} trials: {} completed, {} cone-free (success {:.1} %), {} cones hit; means: peak θ {:.1}°, rms θ̇ {:.1}°/s, reversals {:.1}/min, peak a_y {:.2} m/s², rms error vs expert {:.2}°; {:.2} s wall",
+            "{} trials: {} passed, {} assisted, {} completed, {} cone-free (success {:.1} %), {} cones hit; means: peak θ {:.1}°, rms θ̇ {:.1}°/s, reversals {:.1}/min, peak a_y {:.2} m/s², rms error vs expert {:.2}°; {:.2} s wall",
             report.trials.len(),
+            s.passed,
+            s.assisted,
             s.completed,
             s.cone_free,
             100.0 * s.success_rate,

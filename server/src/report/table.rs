@@ -5,7 +5,9 @@ use std::fmt::Write;
 
 use super::{FIG8_TRACES, Report, TrialLine};
 use crate::session::batch::BatchSummary;
+use crate::session::metrics::TrialMetrics;
 use crate::session::spec::GuidanceChoice;
+use crate::session::verdict::FailKind;
 
 /// Names of the figure files, in report order, with their captions.
 pub const FIGURES: [(&str, &str); 3] = [
@@ -35,18 +37,41 @@ fn yes(b: bool) -> &'static str {
     if b { "yes" } else { "no" }
 }
 
+/// "pass", or "fail:" and the kinds of the reasons.
+fn verdict(m: &TrialMetrics) -> String {
+    if m.verdict.passed {
+        return "pass".to_owned();
+    }
+    let mut kinds: Vec<&str> = m
+        .verdict
+        .reasons
+        .iter()
+        .map(|r| match r.kind {
+            FailKind::ConeTouched { .. } => "cone",
+            FailKind::SetEntered { .. } => "set area",
+            FailKind::OffRoad { .. } => "off road",
+            FailKind::Spin { .. } => "spin",
+            FailKind::NotFinished => "not finished",
+            FailKind::FinishedOffRoad => "finish off road",
+        })
+        .collect();
+    kinds.dedup();
+    format!("fail: {}", kinds.join(", "))
+}
+
 fn trial_table(out: &mut String, lines: &[TrialLine]) {
     out.push_str(
-        "| trial | seed | completed | cones hit | sets entered | speed km/h | peak \\|θ\\| ° | RMS θ̇ °/s | reversals /min | peak a_y m/s² | peak jerk m/s³ | duration s |\n",
+        "| trial | seed | verdict | completed | cones hit | sets entered | speed km/h | peak \\|θ\\| ° | RMS θ̇ °/s | reversals /min | peak a_y m/s² | peak jerk m/s³ | duration s |\n",
     );
-    out.push_str("|---:|---:|:---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n");
+    out.push_str("|---:|---:|:---:|:---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n");
     for l in lines {
         let m = &l.metrics;
         let _ = writeln!(
             out,
-            "| {} | {} | {} | {} | {} | {:.1}–{:.1} | {:.1} | {:.1} | {:.1} | {:.2} | {:.1} | {:.1} |",
+            "| {} | {} | {} | {} | {} | {} | {:.1}–{:.1} | {:.1} | {:.1} | {:.1} | {:.2} | {:.1} | {:.1} |",
             l.trial,
             l.seed,
+            verdict(m),
             yes(m.completed),
             m.cones_hit,
             m.sets_entered,

@@ -410,6 +410,12 @@ pub struct BatchSummary {
     pub mean_rms_error_vs_expert_deg: f64,
     /// Cones hit over all trials.
     pub total_cones_hit: u32,
+    /// Trials that passed (`session::verdict`).
+    #[serde(default)]
+    pub passed: usize,
+    /// Trials that were assisted.
+    #[serde(default)]
+    pub assisted: usize,
 }
 
 /// A clean trial: completed, no cone touched, no set area entered.
@@ -439,6 +445,8 @@ impl BatchSummary {
             mean_peak_lateral_accel_mps2: avg(|m| m.peak_lateral_accel_mps2),
             mean_rms_error_vs_expert_deg: avg(|m| m.rms_error_vs_expert_deg),
             total_cones_hit: trials.iter().map(|m| m.cones_hit).sum(),
+            passed: trials.iter().filter(|m| m.verdict.passed).count(),
+            assisted: trials.iter().filter(|m| m.assistance.assisted).count(),
         }
     }
 }

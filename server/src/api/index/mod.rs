@@ -14,11 +14,14 @@ use serde::{Deserialize, Serialize};
 use rusqlite::types::{FromSql, FromSqlError, FromSqlResult, ToSql, ToSqlOutput, ValueRef};
 
 use super::settings::SessionSettings;
-use crate::guidance::GuidanceConfig;
+use crate::guidance::{AuthorityMode, GuidanceConfig};
 use crate::recording::store::SessionId;
 use crate::session::machine::SessionState;
 use crate::session::messages::SummaryRecord;
-use crate::session::spec::{Mode, SpeedSpec};
+use crate::session::spec::{GuidanceChoice, Mode, SpeedSpec};
+
+mod programs;
+pub use programs::{Enrolment, ProgramRow};
 
 impl ToSql for Mode {
     fn to_sql(&self) -> rusqlite::Result<ToSqlOutput<'_>> {
@@ -66,11 +69,28 @@ fn settings_of(mode: Mode, text: &str) -> Result<SessionSettings, IndexError> {
         course: field("course").as_str().unwrap_or("").to_owned(),
         expert: serde_json::from_value(field("expert")).ok(),
         driver: field("driver").as_str().map(str::to_owned),
-        guidance: serde_json::from_value::<GuidanceConfig>(field("guidance")).unwrap_or_default(),
+        guidance: guidance_field(&field("guidance")),
         speed: serde_json::from_value::<SpeedSpec>(field("speed")).unwrap_or_default(),
         seed: field("seed").as_u64().unwrap_or(0),
         trial: field("trial").as_u64().map(|t| t as usize),
     })
+}
+
+/// A stored guidance: the resolved config, or (older rows) a mode's name
+/// with that mode's defaults; anything else is the default.
+fn guidance_field(v: &serde_json::Value) -> GuidanceConfig {
+    if let Ok(g) = serde_json::from_value::<GuidanceConfig>(v.clone()) {
+        return g;
+    }
+    let mode = match v.as_str() {
+        Some("off") => AuthorityMode::Off,
+        Some("fading") => AuthorityMode::Fading(Default::default()),
+        _ => AuthorityMode::default(),
+    };
+    GuidanceConfig {
+        mode,
+        ..GuidanceConfig::default()
+    }
 }
 
 /// Schema migrations; entry `k` takes `user_version` from `k` to `k + 1`.
@@ -98,6 +118,28 @@ pub const MIGRATIONS: &[&str] = &[
      );",
     // 2: recording size, for listings.
     "ALTER TABLE sessions ADD COLUMN recording_bytes INTEGER;",
+    // 3: assessment and training programs. `guidance` (the mode's name),
+    // `passed` and `assisted` are filters copied from the settings and the
+    // summary (back-filled by `backfill_3`); a session driven as a step
+    // of a program names it.
+    "ALTER TABLE sessions ADD COLUMN guidance TEXT;
+     ALTER TABLE sessions ADD COLUMN passed INTEGER;
+     ALTER TABLE sessions ADD COLUMN assisted INTEGER;
+     ALTER TABLE sessions ADD COLUMN program_id TEXT;
+     ALTER TABLE sessions ADD COLUMN program_step INTEGER;
+     CREATE INDEX sessions_program ON sessions (program_id, trainee);
+     CREATE TABLE programs (
+        id TEXT PRIMARY KEY NOT NULL,
+        owner TEXT NOT NULL,
+        created_at_ms INTEGER NOT NULL,
+        body TEXT NOT NULL
+     );
+     CREATE TABLE enrolments (
+        program_id TEXT NOT NULL REFERENCES programs (id) ON DELETE CASCADE,
+        trainee TEXT NOT NULL,
+        enrolled_at_ms INTEGER NOT NULL,
+        PRIMARY KEY (program_id, trainee)
+     );",
 ];
 
 /// Why the index failed.
@@ -144,6 +186,26 @@ pub struct SessionRow {
     pub run_id: Option<SessionId>,
     /// Size of the finished recording.
     pub recording_bytes: Option<u64>,
+    /// The program step it was driven as.
+    pub program: Option<ProgramStep>,
+}
+
+/// A session driven as a step of a training program.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
+pub struct ProgramStep {
+    /// The program.
+    pub program_id: SessionId,
+    /// Step index (0-based).
+    pub step: usize,
+}
+
+/// The guidance mode of settings, for the `guidance` column.
+pub fn guidance_of(settings: &SessionSettings) -> GuidanceChoice {
+    match settings.guidance.mode {
+        AuthorityMode::Off => GuidanceChoice::Off,
+        AuthorityMode::Fixed { .. } => GuidanceChoice::Fixed,
+        AuthorityMode::Fading(_) => GuidanceChoice::Fading,
+    }
 }
 
 /// A listing filter.
@@ -155,6 +217,16 @@ pub struct Filter {
     pub trainee: Option<String>,
     /// Only this mode.
     pub mode: Option<Mode>,
+    /// Only on this course (its listed name).
+    pub course: Option<String>,
+    /// Only with this guidance.
+    pub guidance: Option<GuidanceChoice>,
+    /// Only passed (true) or failed (false) runs.
+    pub passed: Option<bool>,
+    /// Only assisted (true) or unassisted (false) runs.
+    pub assisted: Option<bool>,
+    /// Only the runs of this program.
+    pub program_id: Option<SessionId>,
     /// Created at or after, ms.
     pub since_ms: Option<i64>,
     /// Created before, ms.
@@ -177,7 +249,7 @@ fn json_col<T: serde::de::DeserializeOwned>(
         .transpose()
 }
 
-const SESSION_COLUMNS: &str = "id, owner, trainee, mode, course, created_at_ms, state, settings, summary, run_id, recording_bytes";
+const SESSION_COLUMNS: &str = "id, owner, trainee, mode, course, created_at_ms, state, settings, summary, run_id, recording_bytes, program_id, program_step";
 
 type RawRow = (
     String,
@@ -189,6 +261,8 @@ type RawRow = (
     SessionState,
     String,
     Option<String>,
+    Option<String>,
+    Option<i64>,
     Option<String>,
     Option<i64>,
 );
@@ -206,6 +280,8 @@ fn raw(r: &rusqlite::Row<'_>) -> rusqlite::Result<RawRow> {
         r.get(8)?,
         r.get(9)?,
         r.get(10)?,
+        r.get(11)?,
+        r.get(12)?,
     ))
 }
 
@@ -227,6 +303,13 @@ fn decode(r: RawRow) -> Result<SessionRow, IndexError> {
             .transpose()
             .map_err(bad_id)?,
         recording_bytes: r.10.map(|b| b.max(0) as u64),
+        program: match (r.11, r.12) {
+            (Some(p), Some(step)) => Some(ProgramStep {
+                program_id: SessionId::parse(&p).map_err(bad_id)?,
+                step: step.max(0) as usize,
+            }),
+            _ => None,
+        },
     })
 }
 
@@ -280,7 +363,7 @@ impl Index {
         self.with(|c| {
             c.execute(
                 &format!(
-                    "INSERT OR REPLACE INTO sessions ({SESSION_COLUMNS}) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11)"
+                    "INSERT OR REPLACE INTO sessions ({SESSION_COLUMNS}, guidance, passed, assisted) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, ?16)"
                 ),
                 params![
                     row.id.to_string(),
@@ -297,6 +380,11 @@ impl Index {
                     summary,
                     row.run_id.map(|r| r.to_string()),
                     row.recording_bytes.map(|b| b as i64),
+                    row.program.map(|p| p.program_id.to_string()),
+                    row.program.map(|p| p.step as i64),
+                    guidance_of(&row.settings).name(),
+                    row.summary.as_ref().and_then(passed_of),
+                    row.summary.as_ref().and_then(assisted_of),
                 ],
             )?;
             Ok(())
@@ -322,18 +410,20 @@ impl Index {
         summary: &SummaryRecord,
         recording_bytes: Option<u64>,
     ) -> Result<(), IndexError> {
-        let summary = serde_json::to_string(summary).map_err(|source| IndexError::Json {
+        let summary_text = serde_json::to_string(summary).map_err(|source| IndexError::Json {
             column: "summary",
             source,
         })?;
         self.with(|c| {
             c.execute(
-                "UPDATE sessions SET state = ?2, summary = ?3, recording_bytes = ?4 WHERE id = ?1",
+                "UPDATE sessions SET state = ?2, summary = ?3, recording_bytes = ?4, passed = ?5, assisted = ?6 WHERE id = ?1",
                 params![
                     id.to_string(),
                     state,
-                    summary,
-                    recording_bytes.map(|b| b as i64)
+                    summary_text,
+                    recording_bytes.map(|b| b as i64),
+                    passed_of(summary),
+                    assisted_of(summary),
                 ],
             )?;
             Ok(())
@@ -361,11 +451,26 @@ impl Index {
                  WHERE (?1 IS NULL OR owner = ?1) AND (?2 IS NULL OR trainee = ?2)
                    AND (?3 IS NULL OR mode = ?3) AND (?4 IS NULL OR created_at_ms >= ?4)
                    AND (?5 IS NULL OR created_at_ms < ?5)
+                   AND (?7 IS NULL OR course = ?7) AND (?8 IS NULL OR guidance = ?8)
+                   AND (?9 IS NULL OR passed = ?9) AND (?10 IS NULL OR assisted = ?10)
+                   AND (?11 IS NULL OR program_id = ?11)
                  ORDER BY created_at_ms DESC, id LIMIT ?6"
             ))?;
             let rows = stmt
                 .query_map(
-                    params![f.owner, f.trainee, f.mode, f.since_ms, f.until_ms, f.limit],
+                    params![
+                        f.owner,
+                        f.trainee,
+                        f.mode,
+                        f.since_ms,
+                        f.until_ms,
+                        f.limit,
+                        f.course,
+                        f.guidance.map(GuidanceChoice::name),
+                        f.passed,
+                        f.assisted,
+                        f.program_id.map(|p| p.to_string()),
+                    ],
                     raw,
                 )?
                 .collect::<Result<Vec<_>, _>>()?;
@@ -468,11 +573,50 @@ impl Index {
     }
 }
 
+/// Whether a summary's run passed, for the `passed` column.
+fn passed_of(s: &SummaryRecord) -> Option<bool> {
+    s.verdict.as_ref().map(|v| v.passed)
+}
+
+/// Whether a summary's run was assisted, for the `assisted` column.
+fn assisted_of(s: &SummaryRecord) -> Option<bool> {
+    s.assistance.map(|a| a.assisted)
+}
+
+/// Fill migration 3's columns of the rows it found: the guidance from the
+/// settings, passed and assisted from the summary (old summaries have
+/// neither: the columns stay empty).
+fn backfill_3(tx: &rusqlite::Transaction<'_>) -> Result<(), IndexError> {
+    let rows: Vec<(String, Mode, String, Option<String>)> = {
+        let mut stmt = tx.prepare("SELECT id, mode, settings, summary FROM sessions")?;
+        stmt.query_map([], |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?, r.get(3)?)))?
+            .collect::<Result<_, _>>()?
+    };
+    let mut update =
+        tx.prepare("UPDATE sessions SET guidance = ?2, passed = ?3, assisted = ?4 WHERE id = ?1")?;
+    for (id, mode, settings, summary) in rows {
+        let guidance = settings_of(mode, &settings)
+            .map(|s| guidance_of(&s).name())
+            .ok();
+        let summary: Option<SummaryRecord> = json_col("summary", summary).unwrap_or(None);
+        update.execute(params![
+            id,
+            guidance,
+            summary.as_ref().and_then(passed_of),
+            summary.as_ref().and_then(assisted_of),
+        ])?;
+    }
+    Ok(())
+}
+
 fn migrate(conn: &mut Connection) -> Result<(), IndexError> {
     let version: i64 = conn.pragma_query_value(None, "user_version", |r| r.get(0))?;
     for (k, sql) in MIGRATIONS.iter().enumerate().skip(version.max(0) as usize) {
         let tx = conn.transaction()?;
         tx.execute_batch(sql)?;
+        if k + 1 == 3 {
+            backfill_3(&tx)?;
+        }
         tx.pragma_update(None, "user_version", k as i64 + 1)?;
         tx.commit()?;
     }
