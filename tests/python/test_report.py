@@ -82,7 +82,9 @@ def test_markdown_shows_the_json_numbers(report):
     assert f"| cone-free | {r['many']['cone_free']}/6 |" in md
     assert f"| cones hit | {p['total_cones_hit']} |" in md
     for t in p["trials"]:
-        assert f"| {t['trial']} | {t['seed']} | {'yes' if t['completed'] else 'no'} | {t['cones_hit']} |" in md
+        verdict = "pass" if t["verdict"]["passed"] else "fail:"
+        assert f"| {t['trial']} | {t['seed']} | {verdict}" in md
+        assert f"| {'yes' if t['completed'] else 'no'} | {t['cones_hit']} |" in md
         assert f"| {t['peak_wheel_angle_deg']:.1f} |" in md
     assert r["smoothness"]["verdict"] in md
     for m in r["novice"]["modes"]:
