@@ -13,6 +13,7 @@ import { reviewPage } from './views/review';
 import { livePage } from './views/live';
 import { progressPage } from './views/progress';
 import { runsPage, runPage } from './views/runs';
+import { programPage, programsPage } from './views/programs';
 import { signInPage } from './views/signin';
 
 const root = document.getElementById('app') as HTMLElement;
@@ -28,6 +29,7 @@ function drawNav(path: string): void {
         link('/drive', 'Drive'),
         link('/sessions', isInstructor() ? 'Sessions' : 'My sessions'),
         link('/progress', 'Progress'),
+        isInstructor() ? link('/programs', 'Programs') : null,
         link('/runs', 'Automated runs'),
       ]
     : [];
@@ -57,6 +59,8 @@ router
   .add('/live/:id', livePage)
   .add('/progress', progressPage)
   .add('/progress/:trainee', progressPage)
+  .add('/programs', programsPage)
+  .add('/programs/:id', programPage)
   .add('/runs', runsPage)
   .add('/runs/:id', runPage);
 

@@ -4,7 +4,6 @@ import type { SessionInfo, SummaryRecord } from '../src/api/types';
 import { modeLabel } from '../src/views/drive/hud';
 import { torqueMaxOf } from '../src/views/drive/session';
 import { createBody } from '../src/views/drive/setup';
-import { progressPoints } from '../src/views/progress';
 import { metricRows } from '../src/views/review';
 import { runBody, trialMetrics } from '../src/views/runs';
 import { settings } from './fixtures/served';
@@ -32,6 +31,8 @@ describe('request bodies as the server takes them', () => {
   it('session filters become query parameters', () => {
     expect(sessionQuery({})).toBe('');
     expect(sessionQuery({ trainee: 'a b', mode: 'trainee', live: true })).toBe('?trainee=a+b&mode=trainee&live=true');
+    expect(sessionQuery({ course: 'iso3888-2', guidance: 'off', passed: false, assisted: true, program: 'p1' })).toBe('?course=iso3888-2&guidance=off&passed=false&assisted=true&program=p1');
+    expect(sessionQuery({ passed: true, assisted: false })).toBe('?passed=true&assisted=false');
   });
 });
 
@@ -43,11 +44,15 @@ describe('what the dashboard shows', () => {
     expect(rows.get('torque-limit hits')).toBe('2');
     expect([...rows.keys()].filter((k) => k.startsWith('cones hit'))).toHaveLength(1);
   });
-  it('progress: finished sessions, oldest first', () => {
-    const s = (id: string, created_at: string, live = false, sum: SummaryRecord | null = summary()): SessionInfo =>
-      ({ id, created_at, live, summary: sum, trainee: 'ana', owner: 'ana', mode: 'trainee', course: 'slalom', state: 'finished', settings }) as SessionInfo;
-    const pts = progressPoints([s('b', '2026-12-13T10:00:00Z'), s('a', '2026-12-12T10:00:00Z'), s('live', '2026-12-14T00:00:00Z', true, null)]);
-    expect(pts.map((p) => [p.n, p.session.id, p.mean_authority, p.rms_error_deg])).toEqual([[1, 'a', 0.5, 4], [2, 'b', 0.5, 4]]);
+  it('metric rows: the server\'s verdict, score and assistance; "not judged" for an old recording', () => {
+    const judged = new Map(metricRows(summary({
+      verdict: { passed: false, completed: false, reasons: [{ kind: 'not_finished', time_s: 10, x_m: 50, y_m: 0, text: 'did not reach the finish line' }], omitted: 0 },
+      assistance: { hands_off_s: 4, guidance_work_share: 0.8, assisted: true },
+      score: 12,
+    })));
+    expect([judged.get('verdict'), judged.get('score'), judged.get('completed'), judged.get('hands off'), judged.get('assisted')]).toEqual(['fail', '12', 'no', '4.0 s', 'yes']);
+    const old = new Map(metricRows(summary()));
+    expect([old.get('verdict'), old.get('score'), old.get('completed'), old.get('hands off')]).toEqual(['not judged', '—', 'not judged (finish line crossed)', '—']);
   });
   it('trial metrics by their CLI names', () => {
     expect(trialMetrics({ cones_hit: 2, completed: true } as never)['cones_hit']).toBe(2);

@@ -1,7 +1,6 @@
 import { describe, expect, it } from 'vitest';
 import { backoffDelay } from '../src/lib/backoff';
 import { rumbleFor } from '../src/lib/haptics';
-import { score } from '../src/lib/score';
 import { degFromRad, formatLapTime, kmhFromMps, mpsFromKmh, radFromDeg } from '../src/lib/units';
 import { DriverControls, KEY_STEER_RATE_RADPS } from '../src/lib/input';
 import { forwardPath } from '../src/lib/trace';
@@ -39,16 +38,6 @@ describe('reconnect backoff', () => {
     expect(backoffDelay(0, { ...o, random: () => 0.999999 })).toBe(250);
     expect(backoffDelay(3, { ...o, random: () => 0.999999 })).toBe(2000);
     expect(backoffDelay(50, { ...o, random: () => 0 })).toBe(4000);
-  });
-});
-
-describe('score', () => {
-  it('is 100 for a clean, finished run close to the expert', () => {
-    expect(score({ completed: true, cones_hit: 0, off_road_ticks: 0, rms_error_vs_expert_deg: 1 })).toBe(100);
-  });
-  it('loses points for cones, error, off-road time and not finishing, never below 0', () => {
-    expect(score({ completed: true, cones_hit: 2, off_road_ticks: 30, rms_error_vs_expert_deg: 6 })).toBe(100 - 20 - 6 - 5);
-    expect(score({ completed: false, cones_hit: 20, off_road_ticks: 0, rms_error_vs_expert_deg: null })).toBe(0);
   });
 });
 

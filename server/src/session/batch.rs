@@ -145,7 +145,8 @@ pub fn with_metrics(mut summary: SummaryRecord, metrics: &TrialMetrics) -> Summa
     summary.assistance = Some(metrics.assistance);
     summary.score = Some(metrics.score);
     if let Ok(serde_json::Value::Object(m)) = serde_json::to_value(metrics) {
-        for (k, v) in m {
+        // The score has its own field.
+        for (k, v) in m.into_iter().filter(|(k, _)| k != "score") {
             if let Some(x) = v.as_f64() {
                 summary.metrics.insert(k, x);
             }

@@ -60,7 +60,10 @@ pub struct NextStep {
     pub speed: SpeedSpec,
     /// Guidance of this run (off for tests).
     pub guidance: GuidanceSpec,
-    /// Not before this time (retention), ms since the epoch.
+    /// Not before this time (retention), ms since the epoch (shown by the
+    /// API as RFC 3339, `available_at`).
+    #[serde(skip)]
+    #[schemars(skip)]
     pub available_at_ms: Option<i64>,
 }
 

@@ -82,6 +82,441 @@ export interface paths {
         patch?: never;
         trace?: never;
     };
+    "/api/programs": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /** Programs (trainees: those they are enrolled in) */
+        get: {
+            parameters: {
+                query?: never;
+                header?: never;
+                path?: never;
+                cookie?: never;
+            };
+            requestBody?: never;
+            responses: {
+                200: {
+                    headers: {
+                        [name: string]: unknown;
+                    };
+                    content: {
+                        "application/json": components["schemas"]["ProgramView"][];
+                    };
+                };
+                /** @description an error: `{ error: { code, message } }` with a stable code */
+                default: {
+                    headers: {
+                        [name: string]: unknown;
+                    };
+                    content: {
+                        "application/json": components["schemas"]["ErrorBody"];
+                    };
+                };
+            };
+        };
+        put?: never;
+        /** Define a training program (instructors) */
+        post: {
+            parameters: {
+                query?: never;
+                header?: never;
+                path?: never;
+                cookie?: never;
+            };
+            /** @description A training program. */
+            requestBody: {
+                content: {
+                    "application/json": components["schemas"]["Program"];
+                };
+            };
+            responses: {
+                /** @description A program as the API shows it. */
+                201: {
+                    headers: {
+                        [name: string]: unknown;
+                    };
+                    content: {
+                        "application/json": components["schemas"]["ProgramView"];
+                    };
+                };
+                /** @description an error: `{ error: { code, message } }` with a stable code */
+                default: {
+                    headers: {
+                        [name: string]: unknown;
+                    };
+                    content: {
+                        "application/json": components["schemas"]["ErrorBody"];
+                    };
+                };
+            };
+        };
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/programs/{id}": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /** A program */
+        get: {
+            parameters: {
+                query?: never;
+                header?: never;
+                path: {
+                    /** @description Session (or run) id: a UUID, hyphenated, lower-case hex. */
+                    id: string;
+                };
+                cookie?: never;
+            };
+            requestBody?: never;
+            responses: {
+                /** @description A program as the API shows it. */
+                200: {
+                    headers: {
+                        [name: string]: unknown;
+                    };
+                    content: {
+                        "application/json": components["schemas"]["ProgramView"];
+                    };
+                };
+                /** @description an error: `{ error: { code, message } }` with a stable code */
+                default: {
+                    headers: {
+                        [name: string]: unknown;
+                    };
+                    content: {
+                        "application/json": components["schemas"]["ErrorBody"];
+                    };
+                };
+            };
+        };
+        put?: never;
+        post?: never;
+        /** Delete a program and its enrolments (instructors; sessions stay) */
+        delete: {
+            parameters: {
+                query?: never;
+                header?: never;
+                path: {
+                    /** @description Session (or run) id: a UUID, hyphenated, lower-case hex. */
+                    id: string;
+                };
+                cookie?: never;
+            };
+            requestBody?: never;
+            responses: {
+                /** @description no content */
+                204: {
+                    headers: {
+                        [name: string]: unknown;
+                    };
+                    content?: never;
+                };
+                /** @description an error: `{ error: { code, message } }` with a stable code */
+                default: {
+                    headers: {
+                        [name: string]: unknown;
+                    };
+                    content: {
+                        "application/json": components["schemas"]["ErrorBody"];
+                    };
+                };
+            };
+        };
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/programs/{id}/enrolments": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        put?: never;
+        /** Enrol a trainee (instructors); 201 new, 200 already enrolled */
+        post: {
+            parameters: {
+                query?: never;
+                header?: never;
+                path: {
+                    /** @description Session (or run) id: a UUID, hyphenated, lower-case hex. */
+                    id: string;
+                };
+                cookie?: never;
+            };
+            /** @description `POST /api/programs/{id}/enrolments`. */
+            requestBody: {
+                content: {
+                    "application/json": components["schemas"]["EnrolRequest"];
+                };
+            };
+            responses: {
+                /** @description A program as the API shows it. */
+                201: {
+                    headers: {
+                        [name: string]: unknown;
+                    };
+                    content: {
+                        "application/json": components["schemas"]["ProgramView"];
+                    };
+                };
+                /** @description an error: `{ error: { code, message } }` with a stable code */
+                default: {
+                    headers: {
+                        [name: string]: unknown;
+                    };
+                    content: {
+                        "application/json": components["schemas"]["ErrorBody"];
+                    };
+                };
+            };
+        };
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/programs/{id}/enrolments/{trainee}": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        put?: never;
+        post?: never;
+        /** Remove an enrolment (instructors) */
+        delete: {
+            parameters: {
+                query?: never;
+                header?: never;
+                path: {
+                    /** @description Program id (UUID, lower-case hex). */
+                    id: string;
+                    /** @description Trainee. */
+                    trainee: string;
+                };
+                cookie?: never;
+            };
+            requestBody?: never;
+            responses: {
+                /** @description no content */
+                204: {
+                    headers: {
+                        [name: string]: unknown;
+                    };
+                    content?: never;
+                };
+                /** @description an error: `{ error: { code, message } }` with a stable code */
+                default: {
+                    headers: {
+                        [name: string]: unknown;
+                    };
+                    content: {
+                        "application/json": components["schemas"]["ErrorBody"];
+                    };
+                };
+            };
+        };
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/programs/{id}/progress": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /** Each trainee's steps and baseline / post-test / retention, and the group's with 95 % intervals */
+        get: {
+            parameters: {
+                query?: never;
+                header?: never;
+                path: {
+                    /** @description Session (or run) id: a UUID, hyphenated, lower-case hex. */
+                    id: string;
+                };
+                cookie?: never;
+            };
+            requestBody?: never;
+            responses: {
+                /** @description `GET /api/programs/{id}/progress`. */
+                200: {
+                    headers: {
+                        [name: string]: unknown;
+                    };
+                    content: {
+                        "application/json": components["schemas"]["ProgramProgress"];
+                    };
+                };
+                /** @description an error: `{ error: { code, message } }` with a stable code */
+                default: {
+                    headers: {
+                        [name: string]: unknown;
+                    };
+                    content: {
+                        "application/json": components["schemas"]["ErrorBody"];
+                    };
+                };
+            };
+        };
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/programs/next": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /** A trainee's next step in each program it is enrolled in */
+        get: {
+            parameters: {
+                query?: {
+                    /** @description The trainee (default: the caller; trainees may only name themselves). */
+                    trainee?: string;
+                };
+                header?: never;
+                path?: never;
+                cookie?: never;
+            };
+            requestBody?: never;
+            responses: {
+                200: {
+                    headers: {
+                        [name: string]: unknown;
+                    };
+                    content: {
+                        "application/json": components["schemas"]["ProgramNext"][];
+                    };
+                };
+                /** @description an error: `{ error: { code, message } }` with a stable code */
+                default: {
+                    headers: {
+                        [name: string]: unknown;
+                    };
+                    content: {
+                        "application/json": components["schemas"]["ErrorBody"];
+                    };
+                };
+            };
+        };
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/programs/schema": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /** JSON Schema of a program document */
+        get: {
+            parameters: {
+                query?: never;
+                header?: never;
+                path?: never;
+                cookie?: never;
+            };
+            requestBody?: never;
+            responses: {
+                200: {
+                    headers: {
+                        [name: string]: unknown;
+                    };
+                    content: {
+                        "application/json": unknown;
+                    };
+                };
+            };
+        };
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/progress": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /** A trainee's learning curves, per course, guidance and speed band */
+        get: {
+            parameters: {
+                query?: {
+                    /** @description The trainee (default: the caller; trainees may only name themselves). */
+                    trainee?: string;
+                };
+                header?: never;
+                path?: never;
+                cookie?: never;
+            };
+            requestBody?: never;
+            responses: {
+                /** @description `GET /api/progress`. */
+                200: {
+                    headers: {
+                        [name: string]: unknown;
+                    };
+                    content: {
+                        "application/json": components["schemas"]["Progress"];
+                    };
+                };
+                /** @description an error: `{ error: { code, message } }` with a stable code */
+                default: {
+                    headers: {
+                        [name: string]: unknown;
+                    };
+                    content: {
+                        "application/json": components["schemas"]["ErrorBody"];
+                    };
+                };
+            };
+        };
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
     "/api/runs": {
         parameters: {
             query?: never;
@@ -222,6 +657,12 @@ export interface paths {
         get: {
             parameters: {
                 query?: {
+                    /** @description Only assisted (true) or unassisted (false) runs. */
+                    assisted?: boolean;
+                    /** @description Only on this course (its listed name). */
+                    course?: string;
+                    /** @description Only with this guidance. */
+                    guidance?: components["schemas"]["GuidanceChoice"];
                     /**
                      * @description At most this many (default and maximum 1000; more is taken as 1000),
                      *     newest first.
@@ -231,6 +672,13 @@ export interface paths {
                     live?: boolean;
                     /** @description Only this mode. */
                     mode?: components["schemas"]["Mode"];
+                    /**
+                     * @description Only passed (true) or failed (false) runs; runs without a verdict
+                     *     (live, or recorded before verdicts) match neither.
+                     */
+                    passed?: boolean;
+                    /** @description Only the runs of this training program (its id). */
+                    program?: string;
                     /** @description Created at or after (RFC 3339). */
                     since?: string;
                     /** @description Only this trainee's. */
@@ -740,6 +1188,21 @@ export interface paths {
 export type webhooks = Record<string, never>;
 export interface components {
     schemas: {
+        /** @description How much of a run was driven by guidance. */
+        Assistance: {
+            /** @description Above a threshold (see the module documentation): never a best. */
+            assisted: boolean;
+            /**
+             * Format: double
+             * @description Guidance's share of the positive steering work on the wheel, in [0, 1].
+             */
+            guidance_work_share: number;
+            /**
+             * Format: double
+             * @description Time with no hand on the wheel, s.
+             */
+            hands_off_s: number;
+        };
         /** @description Authority: the factor in τ = authority · (P e + D ė + feed-forward). */
         AuthorityMode: {
             /** @constant */
@@ -808,6 +1271,12 @@ export interface components {
         BatchSummary: {
             /**
              * Format: uint
+             * @description Trials that were assisted.
+             * @default 0
+             */
+            assisted?: number;
+            /**
+             * Format: uint
              * @description Trials that crossed the finish line.
              */
             completed: number;
@@ -841,6 +1310,12 @@ export interface components {
              * @description Mean RMS steering rate, deg/s.
              */
             mean_rms_steering_rate_degps: number;
+            /**
+             * Format: uint
+             * @description Trials that passed (`session::verdict`).
+             * @default 0
+             */
+            passed?: number;
             /**
              * Format: double
              * @description Fraction of trials completed with no cone and no set entered.
@@ -963,6 +1438,15 @@ export interface components {
             command: components["schemas"]["ControlCommand"];
             /** @constant */
             type: "control";
+        };
+        /** @description A trainee's tests side by side. */
+        Comparison: {
+            /** @description Baseline (the program's first baseline step). */
+            baseline?: components["schemas"]["TestScores"] | null;
+            /** @description Post-test (the last post-test step). */
+            post_test?: components["schemas"]["TestScores"] | null;
+            /** @description Retention (the last retention step). */
+            retention?: components["schemas"]["TestScores"] | null;
         };
         /** @description One cone on the ground. */
         Cone: {
@@ -1166,6 +1650,13 @@ export interface components {
             /** @description Who drives. */
             mode: components["schemas"]["Mode"];
             /**
+             * Format: uuid
+             * @description Drive the trainee's next step of this training program (its id):
+             *     course, guidance and speed come from the step, so none is given.
+             * @default null
+             */
+            program?: string | null;
+            /**
              * Format: uint64
              * @description Seed of the session's randomness (default: random).
              * @default null
@@ -1182,9 +1673,60 @@ export interface components {
              * @default null
              */
             trainee?: string | null;
-        } & (unknown & unknown);
+        } & (unknown & unknown & unknown);
+        /** @description One finished run. */
+        CurvePoint: {
+            /** @description Assisted (never a best). */
+            assisted: boolean;
+            /**
+             * Format: uint32
+             * @description Cones touched.
+             */
+            cones_hit: number;
+            /** @description When, RFC 3339. */
+            created_at: string;
+            /**
+             * Format: double
+             * @description Mean guidance authority.
+             */
+            mean_authority: number;
+            /**
+             * Format: uint32
+             * @description Run number in its series, from 1.
+             */
+            n: number;
+            /** @description Passed; `None` for a run recorded before verdicts. */
+            passed?: boolean | null;
+            /**
+             * Format: double
+             * @description RMS error against the expert, deg.
+             */
+            rms_error_deg?: number | null;
+            /**
+             * Format: uint32
+             * @description 0–100; `None` for a run recorded before scores.
+             */
+            score?: number | null;
+            /** @description The session. */
+            session_id: string;
+        };
         /** @description A simulated driver by name. */
         DriverChoice: "novice" | "d1" | "d2" | "d3" | "d4";
+        /** @description The `{id}` and `{trainee}` of an enrolment's path. */
+        EnrolmentPath: {
+            /**
+             * Format: uuid
+             * @description Program id (UUID, lower-case hex).
+             */
+            id: string;
+            /** @description Trainee. */
+            trainee: string;
+        };
+        /** @description `POST /api/programs/{id}/enrolments`. */
+        EnrolRequest: {
+            /** @description The trainee: 1 to 64 characters, no control characters. */
+            trainee: string;
+        };
         /** @description The safety envelope. */
         EnvelopeParams: {
             /**
@@ -1333,6 +1875,69 @@ export interface components {
              */
             window_s?: number;
         };
+        /** @description One failure, where and when. */
+        FailReason: {
+            /** @description In words, for people. */
+            text: string;
+            /**
+             * Format: double
+             * @description When, s since the run's start.
+             */
+            time_s: number;
+            /**
+             * Format: double
+             * @description Where: the car's centre of gravity, x, m.
+             */
+            x_m: number;
+            /**
+             * Format: double
+             * @description Where: y, m.
+             */
+            y_m: number;
+        } & ({
+            /**
+             * Format: uint
+             * @description Cone index (as in `cone_hit` events).
+             */
+            cone: number;
+            /** @constant */
+            kind: "cone_touched";
+            /**
+             * Format: uint
+             * @description Its set, `None` for a lane-edge cone.
+             */
+            set?: number | null;
+        } | {
+            /** @constant */
+            kind: "set_entered";
+            /**
+             * Format: uint
+             * @description Set index.
+             */
+            set: number;
+        } | {
+            /**
+             * Format: double
+             * @description How long until it was back on the road (or the run ended), s.
+             */
+            duration_s: number;
+            /** @constant */
+            kind: "off_road";
+        } | {
+            /** @constant */
+            kind: "spin";
+            /**
+             * Format: double
+             * @description Largest |heading| reached, deg.
+             */
+            peak_heading_deg: number;
+        } | {
+            /** @constant */
+            kind: "not_finished";
+        } | {
+            /** @constant */
+            kind: "finished_off_road";
+        });
         /** @description Gain schedule: see `guidance::gains` for the formulas. */
         GainSchedule: {
             /**
@@ -1376,6 +1981,24 @@ export interface components {
             cones: components["schemas"]["Cone"][];
             /** @description The course (road, cone sets, gates, finish line). */
             course: components["schemas"]["Course"];
+        };
+        /** @description A group's tests side by side. */
+        GroupComparison: {
+            /** @description Baseline. */
+            baseline?: components["schemas"]["GroupScores"] | null;
+            /** @description Post-test. */
+            post_test?: components["schemas"]["GroupScores"] | null;
+            /** @description Retention. */
+            retention?: components["schemas"]["GroupScores"] | null;
+        };
+        /** @description A group's scores of one test, over trainees. */
+        GroupScores: {
+            /** @description Cones per run. */
+            cones_hit: components["schemas"]["MeanCi"];
+            /** @description Pass rate. */
+            pass_rate: components["schemas"]["MeanCi"];
+            /** @description RMS error, deg (trainees with an expert only). */
+            rms_error_deg?: components["schemas"]["MeanCi"] | null;
         };
         /** @description How much guidance a trainee gets. */
         GuidanceChoice: "off" | "fixed" | "fading";
@@ -1474,6 +2097,12 @@ export interface components {
         };
         /** @description Listing filters. */
         ListQuery: {
+            /** @description Only assisted (true) or unassisted (false) runs. */
+            assisted?: boolean | null;
+            /** @description Only on this course (its listed name). */
+            course?: string | null;
+            /** @description Only with this guidance. */
+            guidance?: components["schemas"]["GuidanceChoice"] | null;
             /**
              * Format: uint32
              * @description At most this many (default and maximum 1000; more is taken as 1000),
@@ -1484,6 +2113,16 @@ export interface components {
             live?: boolean | null;
             /** @description Only this mode. */
             mode?: components["schemas"]["Mode"] | null;
+            /**
+             * @description Only passed (true) or failed (false) runs; runs without a verdict
+             *     (live, or recorded before verdicts) match neither.
+             */
+            passed?: boolean | null;
+            /**
+             * Format: uuid
+             * @description Only the runs of this training program (its id).
+             */
+            program?: string | null;
             /**
              * Format: date-time
              * @description Created at or after (RFC 3339).
@@ -1496,6 +2135,29 @@ export interface components {
              * @description Created before (RFC 3339).
              */
             until?: string | null;
+        };
+        /** @description A mean and its 95 % confidence interval. */
+        MeanCi: {
+            /**
+             * Format: double
+             * @description Upper end of the 95 % interval.
+             */
+            hi: number;
+            /**
+             * Format: double
+             * @description Lower end of the 95 % interval.
+             */
+            lo: number;
+            /**
+             * Format: double
+             * @description The mean.
+             */
+            mean: number;
+            /**
+             * Format: uint32
+             * @description How many values.
+             */
+            n: number;
         };
         /** @description The start of a recording: everything needed to reproduce the run. */
         MetaRecord: {
@@ -1523,6 +2185,36 @@ export interface components {
             course: components["schemas"]["Course"];
             /** @description Name to use in requests. */
             name: string;
+        };
+        /** @description [`NextStep`] with its time as RFC 3339. */
+        NextStepView: {
+            /** @description Not before this time (a retention test), RFC 3339. */
+            available_at?: string | null;
+            /** @description Course of this run. */
+            course: string;
+            /** @description Guidance of this run (off for tests). */
+            guidance: components["schemas"]["GuidanceSpec"];
+            /** @description Its kind. */
+            kind: components["schemas"]["StepKind"];
+            /** @description Its label. */
+            label: string;
+            /**
+             * Format: uint32
+             * @description Run number within the step (0-based).
+             */
+            run: number;
+            /**
+             * Format: uint32
+             * @description Runs in the step.
+             */
+            runs: number;
+            /** @description Speed of this run. */
+            speed: components["schemas"]["SpeedSpec"];
+            /**
+             * Format: uint
+             * @description Step index (0-based).
+             */
+            step: number;
         };
         /** @description Which side of a cone set the car must pass on. */
         PassSide: "left" | "right";
@@ -1565,6 +2257,69 @@ export interface components {
              *     }
              */
             wheel?: components["schemas"]["WheelParams"];
+        };
+        /** @description A training program. */
+        Program: {
+            /**
+             * @description What it trains and why.
+             * @default
+             */
+            description?: string;
+            /** @description Short name, 1–80 characters. */
+            name: string;
+            /** @description The steps, in order (1–50). */
+            steps: components["schemas"]["Step"][];
+        };
+        /** @description A trainee's next step in one program. */
+        ProgramNext: {
+            /** @description The next step; `None` when the program is complete. */
+            next?: components["schemas"]["NextStepView"] | null;
+            /** @description The program. */
+            program_id: components["schemas"]["Id"];
+            /** @description Its name. */
+            program_name: string;
+        };
+        /** @description `GET /api/programs/{id}/progress`. */
+        ProgramProgress: {
+            /**
+             * @description The group's comparison, with 95 % intervals over trainees
+             *     (instructors only).
+             */
+            group?: components["schemas"]["GroupComparison"] | null;
+            /** @description The program. */
+            program: components["schemas"]["ProgramView"];
+            /** @description Its trainees (a trainee sees itself only). */
+            trainees: components["schemas"]["TraineeInProgram"][];
+        };
+        /** @description A session driven as a step of a training program. */
+        ProgramStep: {
+            /** @description The program. */
+            program_id: components["schemas"]["Id"];
+            /**
+             * Format: uint
+             * @description Step index (0-based).
+             */
+            step: number;
+        };
+        /** @description A program as the API shows it. */
+        ProgramView: {
+            /** @description When, RFC 3339. */
+            created_at: string;
+            /** @description Id. */
+            id: components["schemas"]["Id"];
+            /** @description Who defined it. */
+            owner: string;
+            /** @description The document. */
+            program: components["schemas"]["Program"];
+            /** @description Enrolled trainees (instructors only; empty for trainees). */
+            trainees: string[];
+        };
+        /** @description `GET /api/progress`. */
+        Progress: {
+            /** @description One learning curve per course, guidance mode and speed band. */
+            series: components["schemas"]["Series"][];
+            /** @description The trainee. */
+            trainee: string;
         };
         /** @description The reference filter that turns the 30 Hz target into a smooth θd, θ̇d. */
         ReferenceFilterParams: {
@@ -1636,6 +2391,19 @@ export interface components {
              * @description Trials finished.
              */
             trials_done: number;
+        };
+        /** @description One learning curve. */
+        Series: {
+            /** @description The best unassisted run (highest score, earliest on ties). */
+            best_session_id?: string | null;
+            /** @description Course. */
+            course: string;
+            /** @description Guidance mode. */
+            guidance: components["schemas"]["GuidanceChoice"];
+            /** @description Runs, oldest first. */
+            points: components["schemas"]["CurvePoint"][];
+            /** @description Speed band, km/h. */
+            speed_band: string;
         };
         /** @description Server → client. */
         ServerMsg: {
@@ -1716,6 +2484,8 @@ export interface components {
             course: string;
             /** @description Creation time, RFC 3339. */
             created_at: string;
+            /** @description The guidance mode in force (from the settings). */
+            guidance: components["schemas"]["GuidanceChoice"];
             /** @description Id. */
             id: components["schemas"]["Id"];
             /** @description Has a running loop (WebSocket available). */
@@ -1724,6 +2494,8 @@ export interface components {
             mode: components["schemas"]["Mode"];
             /** @description Creator. */
             owner: string;
+            /** @description The training-program step it was driven as. */
+            program?: components["schemas"]["ProgramStep"] | null;
             /**
              * Format: uint64
              * @description Recording size once finished, bytes.
@@ -1809,9 +2581,69 @@ export interface components {
              */
             y_m: number;
         };
+        /** @description One block of runs. */
+        Step: {
+            /** @description Built-in course names, driven in turn (at least one). */
+            courses: ("slalom" | "iso3888-1" | "iso3888-2")[];
+            /**
+             * Format: double
+             * @description A retention test starts at least this long after the end of the
+             *     step before it, h (> 0; retention only).
+             */
+            gap_hours?: number | null;
+            /** @description Guidance of a training step (default fixed); tests have none. */
+            guidance?: components["schemas"]["GuidanceSpec"] | null;
+            /** @description What the step is for. */
+            kind: components["schemas"]["StepKind"];
+            /** @description A label for people (default: the kind and its number). */
+            name?: string | null;
+            /**
+             * Format: uint32
+             * @description Runs in the step, 1–100.
+             */
+            runs: number;
+            /**
+             * @description Speed of every run (cruise control: `constant`, `random` or
+             *     `profile`; pedals would make runs incomparable).
+             * @default {
+             *       "kind": "random",
+             *       "seed": null
+             *     }
+             */
+            speed?: components["schemas"]["SpeedSpec"];
+        };
+        /** @description What a step is for. */
+        StepKind: "baseline" | "training" | "post_test" | "retention";
+        /** @description One step's state for one trainee. */
+        StepState: {
+            /**
+             * Format: uint32
+             * @description Runs finished.
+             */
+            done: number;
+            /** @description Kind. */
+            kind: components["schemas"]["StepKind"];
+            /** @description Label. */
+            label: string;
+            /**
+             * Format: uint32
+             * @description Runs asked.
+             */
+            runs: number;
+            /** @description Sessions of the step, in order. */
+            sessions: string[];
+        };
         /** @description The end of a recording: the run's metrics. */
         SummaryRecord: {
-            /** @description The car crossed the finish line. */
+            /**
+             * @description Hands-off time and guidance's share of the steering work; absent in
+             *     older recordings.
+             */
+            assistance?: components["schemas"]["Assistance"] | null;
+            /**
+             * @description The car crossed the finish line (on the road, in recordings with a
+             *     `verdict`).
+             */
             completed: boolean;
             /**
              * Format: uint32
@@ -1844,6 +2676,11 @@ export interface components {
             peak_wheel_angle_rad: number;
             /**
              * Format: uint32
+             * @description 0–100, following the verdict; absent in older recordings.
+             */
+            score?: number | null;
+            /**
+             * Format: uint32
              * @description Set areas entered.
              */
             sets_entered: number;
@@ -1862,6 +2699,34 @@ export interface components {
              * @description Control ticks run.
              */
             ticks: number;
+            /**
+             * @description Pass or fail, and why; absent in recordings made before verdicts
+             *     (judge them again from their ticks).
+             */
+            verdict?: components["schemas"]["Verdict"] | null;
+        };
+        /** @description Scores of one test step for one trainee. */
+        TestScores: {
+            /**
+             * Format: double
+             * @description Mean cones touched per run.
+             */
+            cones_hit: number;
+            /**
+             * Format: double
+             * @description Share of runs passed.
+             */
+            pass_rate: number;
+            /**
+             * Format: double
+             * @description Mean RMS error against the expert, deg.
+             */
+            rms_error_deg?: number | null;
+            /**
+             * Format: uint32
+             * @description Runs counted.
+             */
+            runs: number;
         };
         /** @description One control tick. */
         TickRecord: {
@@ -1915,9 +2780,27 @@ export interface components {
             /** @description Every tick. */
             ticks: components["schemas"]["TickRecord"][];
         };
+        /** @description One trainee in a program. */
+        TraineeInProgram: {
+            /** @description Baseline, post-test and retention. */
+            comparison: components["schemas"]["Comparison"];
+            /** @description The next step; `None` when complete. */
+            next?: components["schemas"]["NextStepView"] | null;
+            /** @description Each step's runs done. */
+            steps: components["schemas"]["StepState"][];
+            /** @description The trainee. */
+            trainee: string;
+        };
+        /** @description `?trainee=` of the routes that default to the caller. */
+        TraineeQuery: {
+            /** @description The trainee (default: the caller; trainees may only name themselves). */
+            trainee?: string | null;
+        };
         /** @description One trial's result: the CLI's per-trial metrics plus its session. */
         TrialResult: {
-            /** @description Crossed the finish line. */
+            /** @description Hands-off time and guidance's share of the steering work. */
+            assistance: components["schemas"]["Assistance"];
+            /** @description Crossed the finish line on the road (the verdict's `completed`). */
             completed: boolean;
             /**
              * Format: uint32
@@ -1934,6 +2817,12 @@ export interface components {
              * @description Mean guidance authority.
              */
             mean_authority: number;
+            /**
+             * Format: double
+             * @description Mean speed, km/h (selects the speed band of progress charts).
+             * @default 0
+             */
+            mean_speed_kmh?: number;
             /**
              * Format: double
              * @description Largest |lateral acceleration|, m/s².
@@ -1965,6 +2854,11 @@ export interface components {
              */
             rms_steering_rate_degps: number;
             /**
+             * Format: uint32
+             * @description 0–100, following the verdict (`session::verdict::score`).
+             */
+            score: number;
+            /**
              * Format: uint64
              * @description Trial seed.
              */
@@ -1991,6 +2885,8 @@ export interface components {
              * @description Trial index.
              */
             trial: number;
+            /** @description Pass or fail, and why (`session::verdict`). */
+            verdict: components["schemas"]["Verdict"];
         };
         /** @description Physical parameters of the car. Defaults are those of DESIGN.md. */
         VehicleParams: {
@@ -2102,6 +2998,21 @@ export interface components {
              * @default 2500
              */
             yaw_inertia_kgm2?: number;
+        };
+        /** @description Pass or fail, and why. */
+        Verdict: {
+            /** @description The finish line was crossed with the footprint on the road. */
+            completed: boolean;
+            /**
+             * Format: uint32
+             * @description Further reasons not listed.
+             * @default 0
+             */
+            omitted?: number;
+            /** @description No fail reason. */
+            passed: boolean;
+            /** @description The failures, in time order (at most [`MAX_REASONS`]). */
+            reasons: components["schemas"]["FailReason"][];
         };
         /**
          * @description The steering wheel: angle and rate at the start of the tick, torques of

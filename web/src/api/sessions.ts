@@ -11,6 +11,14 @@ export interface SessionFilter {
   since?: string;
   until?: string;
   live?: boolean;
+  course?: string;
+  guidance?: string;
+  /** Only passed (true) or only failed (false) runs. */
+  passed?: boolean;
+  /** Only assisted (true) or only unassisted (false) runs. */
+  assisted?: boolean;
+  /** Only the runs of this program (id). */
+  program?: string;
 }
 
 export function sessionQuery(f: SessionFilter): string {
@@ -20,6 +28,11 @@ export function sessionQuery(f: SessionFilter): string {
   if (f.since) q.set('since', f.since);
   if (f.until) q.set('until', f.until);
   if (f.live) q.set('live', 'true');
+  if (f.course) q.set('course', f.course);
+  if (f.guidance) q.set('guidance', f.guidance);
+  if (f.passed != null) q.set('passed', String(f.passed));
+  if (f.assisted != null) q.set('assisted', String(f.assisted));
+  if (f.program) q.set('program', f.program);
   const s = q.toString();
   return s ? `?${s}` : '';
 }

@@ -127,7 +127,8 @@ export function forwardPath(x: readonly number[], y: readonly number[]): [number
 export function eventLabel(e: RunEvent): string {
   switch (e.kind) {
     case 'cone_hit':
-      return `cone ${e.cone} hit${e.set != null ? ` (set ${e.set + 1})` : ''}`;
+      // Numbered from 1, as the server's fail reasons name cones.
+      return `cone ${e.cone + 1} hit${e.set != null ? ` (set ${e.set + 1})` : ''}`;
     case 'set_entered':
       return `entered set ${e.set + 1}`;
     case 'off_road':

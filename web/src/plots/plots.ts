@@ -10,7 +10,7 @@ import type { TimedEvent, TraceColumns } from '../lib/trace';
 import { eventLabel, forwardPath } from '../lib/trace';
 
 const AXIS = { stroke: '#8b96a3', grid: { stroke: '#2c343f', width: 1 }, ticks: { stroke: '#2c343f' } };
-const COLORS = { driver: '#58a6ff', expert: '#3fb950', hand: '#8b96a3', speed: '#f0b429', cmd: '#8b96a3', torque: '#ff7b72', authority: '#d2a8ff' };
+const COLORS = { driver: '#58a6ff', expert: '#3fb950', hand: '#8b96a3', speed: '#f0b429', cmd: '#8b96a3', torque: '#ff7b72', authority: '#d2a8ff', reason: '#ff4d6d' };
 
 export interface Chart {
   plot: uPlot;
@@ -107,8 +107,20 @@ export function timeChart(
   );
 }
 
-/** The path from above: y (left) against x (along the course), with the road, cone sets and hit cones; one line per attempt (a reset starts one). */
-export function pathChart(el: HTMLElement, geometry: Geometry, cols: TraceColumns, runs: ReadonlyArray<[number, number]>, hitCones: ReadonlySet<number>): Chart {
+/** A place to mark on the path chart (where a fail reason happened). */
+export interface PathMark {
+  x_m: number;
+  y_m: number;
+  /** A short label drawn beside the mark. */
+  label: string;
+}
+
+/**
+ * The path from above: y (left) against x (along the course), with the
+ * road, cone sets and hit cones; one line per attempt (a reset starts
+ * one); `marks` (fail reasons) as red crosses with their labels.
+ */
+export function pathChart(el: HTMLElement, geometry: Geometry, cols: TraceColumns, runs: ReadonlyArray<[number, number]>, hitCones: ReadonlySet<number>, marks: readonly PathMark[] = []): Chart {
   const paths = (runs.length ? runs : [[0, 0] as [number, number]]).map(([a, b]) => forwardPath(cols.x_m.slice(a, b), cols.y_m.slice(a, b)));
   const data: uPlot.AlignedData = paths.length === 1 ? [paths[0]![0], paths[0]![1]] : uPlot.join(paths.map(([xs, ys]) => [xs, ys] as uPlot.AlignedData));
   const PALETTE = [COLORS.driver, '#d2a8ff', '#f0b429', '#3fb950', '#ff7b72'];
@@ -143,8 +155,38 @@ export function pathChart(el: HTMLElement, geometry: Geometry, cols: TraceColumn
         });
         c.restore();
       },
+      // Over the path, so a reason's place stays visible.
+      draw: (u: uPlot) => {
+        if (marks.length === 0) return;
+        const c = u.ctx;
+        const px = devicePixelRatio;
+        c.save();
+        c.beginPath();
+        c.rect(u.bbox.left, u.bbox.top, u.bbox.width, u.bbox.height);
+        c.clip();
+        c.strokeStyle = COLORS.reason;
+        c.fillStyle = COLORS.reason;
+        c.lineWidth = 2 * px;
+        c.font = `${10 * px}px system-ui, sans-serif`;
+        marks.forEach((m, i) => {
+          const x = u.valToPos(m.x_m, 'x', true);
+          const y = u.valToPos(m.y_m, 'y', true);
+          if (!Number.isFinite(x) || !Number.isFinite(y)) return;
+          const r = 5 * px;
+          c.beginPath();
+          c.moveTo(x - r, y - r);
+          c.lineTo(x + r, y + r);
+          c.moveTo(x - r, y + r);
+          c.lineTo(x + r, y - r);
+          c.stroke();
+          // Labels alternate above and below so neighbours do not overlap.
+          c.fillText(m.label, x + 6 * px, y + (i % 2 === 0 ? -6 : 14) * px);
+        });
+        c.restore();
+      },
     },
   };
+  el.dataset.marks = String(marks.length);
   return make(
     el,
     {

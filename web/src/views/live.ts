@@ -41,7 +41,7 @@ export async function livePage(root: HTMLElement, params: Record<string, string>
   root.append(
     h('div', { class: 'controls' }, h('strong', null, `Watching ${info.trainee} · ${info.mode} · ${info.course}`), status, conn, h('a', { href: `#/sessions/${id}` }, 'review')),
     msgs,
-    h('div', { class: 'drive' },
+    h('div', { class: 'drive-grid' },
       h('div', { class: 'scene-wrap' }, sceneCanvas, hud.el, hud.banner),
       h('div', { class: 'side' }, h('div', { class: 'card' }, wheelCanvas, wheelLegend(), read.el), h('div', { class: 'card' }, h('strong', null, 'Events'), noEvents, log)),
     ),

@@ -1,6 +1,8 @@
-//! The review of one session: settings, metrics table, events, and uPlot
-//! charts of the path through the cone sets, steering (driver vs expert),
-//! speed, guidance torque and authority; a download link for the MCAP file.
+//! The review of one session: the server's verdict with its fail reasons
+//! (also marked on the path), assistance and score; settings, metrics
+//! table, events, and uPlot charts of the path through the cone sets,
+//! steering (driver vs expert), speed, guidance torque and authority; a
+//! download link for the MCAP file.
 //! The path chart draws the geometry recorded with the session (in the
 //! trace, else `GET /api/sessions/{id}/geometry`); without one (a recording
 //! that lost its meta record) the rest of the review still shows.
@@ -11,9 +13,11 @@ import type { Geometry, SessionInfo, SummaryRecord, Trace } from '../api/types';
 import { h, errorBox, formatDateTime } from '../lib/dom';
 import { attempts, columns, eventLabel, timedEvents } from '../lib/trace';
 import { degFromRad, fmt, formatLapTime, kmhFromMps } from '../lib/units';
-import { COLORS, pathChart, timeChart, type Chart } from '../plots/plots';
+import { assistanceRows, reasonLines, reasonPlace, scoreText, verdictOf, verdictWord } from '../lib/verdict';
+import { COLORS, pathChart, timeChart, type Chart, type PathMark } from '../plots/plots';
 import type { Cleanup } from '../router';
-import { scoreOf } from './drive/summary';
+import { isInstructor } from '../app';
+import { verdictBadges } from './drive/summary';
 
 export function loadTrace(id: string): Promise<Trace> {
   return api<Trace>(`/api/sessions/${encodeURIComponent(id)}/trace`);
@@ -28,17 +32,22 @@ const METRIC_LABELS: Record<string, string> = {
   peak_lateral_jerk_mps3: 'peak lateral jerk, m/s³',
   torque_limit_hits: 'torque-limit hits',
   expert_failures: 'expert failures',
+  mean_speed_kmh: 'mean speed, km/h',
 };
 /** Named metrics that count things (shown without decimals). */
 const COUNT_METRICS = new Set(['torque_limit_hits', 'expert_failures']);
 /** Named metrics that repeat a summary field (shown once, from the field). */
-const METRIC_DUPLICATES = new Set(['cones_hit', 'sets_entered', 'duration_s', 'speed_min_kmh', 'speed_max_kmh', 'peak_wheel_angle_deg', 'peak_lateral_accel_mps2', 'completed', 'off_road_ticks']);
+const METRIC_DUPLICATES = new Set(['score', 'passed', 'assisted', 'hands_off_s', 'guidance_work_share', 'cones_hit', 'sets_entered', 'duration_s', 'speed_min_kmh', 'speed_max_kmh', 'peak_wheel_angle_deg', 'peak_lateral_accel_mps2', 'completed', 'off_road_ticks']);
 
 /** Metric rows: summary fields in display units, then the other named metrics. */
 export function metricRows(s: SummaryRecord): Array<[string, string]> {
+  const v = verdictOf(s);
   const rows: Array<[string, string]> = [
-    ['score', String(scoreOf(s))],
-    ['completed', s.completed ? 'yes' : 'no'],
+    ['verdict', v ? (v.passed ? 'pass' : 'fail') : 'not judged'],
+    ['score', scoreText(s)],
+    // "Completed" is the verdict's (the finish crossed on the road); an old recording only knows it crossed the line.
+    ['completed', v ? (v.completed ? 'yes' : 'no') : `not judged (finish line ${s.completed ? '' : 'not '}crossed)`],
+    ...assistanceRows(s.assistance),
     ['duration', formatLapTime(s.duration_s)],
     ['cones hit', String(s.cones_hit)],
     ['cone-set areas entered', String(s.sets_entered)],
@@ -74,15 +83,18 @@ export async function reviewPage(root: HTMLElement, params: Record<string, strin
   const hits = new Set<number>();
   for (const e of events) if (e.event.kind === 'cone_hit') hits.add(e.event.cone);
 
+  const verdict = summary ? verdictOf(summary) : null;
   root.append(
-    h('h1', null, `Review: ${info.trainee} · ${info.mode} · ${info.course}`),
+    h('h1', null, `Review: ${info.trainee} · ${info.mode} · ${info.course} · guidance ${info.guidance}`),
     h('p', { class: 'controls' },
       h('span', { class: 'muted' }, `started ${formatDateTime(info.created_at)} · ${info.state} · ${trace.ticks.length} ticks${attempts(trace.ticks).length > 1 ? ` · ${attempts(trace.ticks).length} attempts (reset)` : ''}`),
       info.live ? h('a', { href: `#/live/${id}` }, 'watch live') : h('a', { href: `/api/sessions/${id}/recording`, download: `${id}.mcap`, class: 'download', onclick: saveRecording(id) }, 'Download MCAP (opens in Foxglove)'),
       h('a', { href: `#/progress/${encodeURIComponent(info.trainee)}` }, `${info.trainee}'s progress`),
+      info.program && isInstructor() ? h('a', { href: `#/programs/${encodeURIComponent(info.program.program_id)}`, class: 'program-link' }, `program run (step ${info.program.step + 1})`) : null,
     ),
   );
   if (trace.ticks.length === 0) root.append(h('p', { class: 'muted' }, 'This session has no ticks recorded.'));
+  if (summary) root.append(verdictCard(summary));
 
   const panel = (title: string, cls: string) => {
     const el = h('div', { class: `plot ${cls}` }, h('h3', null, title));
@@ -108,7 +120,8 @@ export async function reviewPage(root: HTMLElement, params: Record<string, strin
 
   const charts: Chart[] = [];
   const runs = attempts(trace.ticks);
-  if (geometry) charts.push(pathChart(pathEl, geometry, cols, runs, hits));
+  const marks: PathMark[] = (verdict?.reasons ?? []).map((r, i) => ({ x_m: r.x_m, y_m: r.y_m, label: String(i + 1) }));
+  if (geometry) charts.push(pathChart(pathEl, geometry, cols, runs, hits, marks));
   else pathEl.append(h('p', { class: 'muted' }, 'The server has no course geometry for this recording, so the path cannot be drawn.'));
   charts.push(timeChart(steerEl, cols.t_s, [
     { label: 'driver (wheel), °', values: cols.wheel_deg, stroke: COLORS.driver },
@@ -124,6 +137,29 @@ export async function reviewPage(root: HTMLElement, params: Record<string, strin
     { label: 'authority', values: cols.authority, stroke: COLORS.authority, scale: 'y2' },
   ], events, 'N·m', 'authority'));
   root.dataset.plots = String(charts.length);
-  if (summary) root.dataset.score = String(scoreOf(summary));
+  if (summary?.score != null) root.dataset.score = String(summary.score);
+  root.dataset.verdict = (summary && verdictWord(summary)) ?? 'none';
   return () => charts.forEach((c) => c.dispose());
+}
+
+/** The verdict at the top of the review: pass or fail, the reasons numbered as on the path, the assistance. */
+function verdictCard(s: SummaryRecord): HTMLElement {
+  const v = verdictOf(s);
+  const lines = v ? reasonLines(v) : [];
+  return h('div', { class: 'card verdict-card' },
+    h('div', { class: 'row', style: 'align-items:center' },
+      verdictBadges(s),
+      h('span', { class: 'score-inline', title: 'score, 0–100 (the server\'s)' }, `score ${scoreText(s)}`, s.score == null ? '' : ' / 100'),
+      v?.completed ? h('span', { class: 'badge ok completed' }, 'Course completed') : null,
+      h('span', { class: 'muted' }, assistanceRows(s.assistance).slice(0, 2).map(([k, val]) => `${k} ${val}`).join(' · ')),
+    ),
+    v
+      ? v.passed
+        ? h('p', { class: 'muted' }, 'No fail reason: no cone touched, no cone-set area entered, on the road throughout, no spin, finished on the road.')
+        : h('ol', { class: 'reasons' }, ...lines.map((l, i) => {
+            const r = v.reasons[i];
+            return h('li', { 'data-kind': r?.kind ?? 'omitted', title: r ? reasonPlace(r) : null }, l);
+          }))
+      : h('p', { class: 'muted' }, 'Recorded before runs were judged: no verdict, no score.'),
+  );
 }

@@ -105,7 +105,7 @@ export async function sessionView(root: HTMLElement, id: string): Promise<Cleanu
       conn,
       h('a', { href: `#/live/${id}`, target: '_blank', class: 'muted' }, 'viewer link'),
     ),
-    h('div', { class: 'drive' },
+    h('div', { class: 'drive-grid' },
       h('div', { class: 'scene-wrap' }, sceneCanvas, hud.el, hud.banner),
       h('div', { class: 'side' },
         h('div', { class: 'card' }, wheelCanvas,

@@ -1,6 +1,7 @@
-//! The session form: trainee, course, guidance, speed control. Creating the
-//! session (`POST /api/sessions`) leads to the drive view, which draws the
-//! geometry that came with the create response.
+//! The session form: trainee, course, guidance, speed control, and above
+//! it the trainee's next program step if they are enrolled in a program.
+//! Creating the session (`POST /api/sessions`) leads to the drive view,
+//! which draws the geometry that came with the create response.
 
 import { api, errorText } from '../../api/client';
 import { listCourses } from '../../api/courses';
@@ -10,6 +11,7 @@ import { currentUser, isInstructor } from '../../app';
 import { h, errorBox } from '../../lib/dom';
 import { go } from '../../router';
 import { gamepadPanel } from './calibrate';
+import { nextStepPanel } from './next';
 import { EXPERTS } from '../runs';
 
 export interface SessionChoices {
@@ -99,15 +101,20 @@ export async function setupView(root: HTMLElement): Promise<() => void> {
     h('p', null, submit),
     msg,
   );
-  root.append(form, h('h2', null, 'Gamepad or wheel'));
+  const program = nextStepPanel();
+  const loadSteps = () => program.load(isInstructor() ? trainee.value.trim() || undefined : undefined);
+  if (isInstructor()) trainee.addEventListener('change', () => void loadSteps());
+  root.append(program.el, form, h('h2', null, 'Gamepad or wheel'));
   const pad = gamepadPanel();
   root.append(pad.el);
 
+  const steps = isInstructor() && !trainee.value.trim() ? Promise.resolve() : loadSteps();
   try {
     const courses = await listCourses();
     for (const c of courses) courseSel.append(h('option', { value: c.name }, c.name));
   } catch (e) {
     msg.append(errorBox(`Could not load the courses: ${errorText(e)}`));
   }
+  await steps;
   return () => pad.dispose();
 }
