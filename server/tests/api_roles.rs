@@ -283,3 +283,41 @@ async fn bad_requests_have_stable_codes() {
 
 const S400: StatusCode = StatusCode::BAD_REQUEST;
 const S404: StatusCode = StatusCode::NOT_FOUND;
+
+/// The expert's path of a finished session: d1 on the same course at the
+/// same speed, from the start pose past the finish line, on the road; as
+/// private as the session.
+#[tokio::test]
+async fn the_expert_path_of_a_session_runs_its_course() {
+    let api = Api::new("");
+    let (_, session) = finished_run(&api, TOM).await;
+    let uri = format!("/api/sessions/{session}/expert-path");
+    let (status, path) = api.call("GET", &uri, Some(TOM), None).await;
+    assert_eq!(status, StatusCode::OK, "{path}");
+    assert_eq!(path["expert"], "d1");
+    assert_eq!(path["speed"], json!({ "kind": "constant", "kmh": 50.0 }));
+    let course =
+        drivecoach::sim::course::Course::default_slalom().unwrap_or_else(|e| panic!("{e}"));
+    let points = path["points"].as_array().cloned().unwrap_or_default();
+    let xy = |p: &Value| {
+        (
+            p["x_m"].as_f64().unwrap_or(f64::NAN),
+            p["y_m"].as_f64().unwrap_or(f64::NAN),
+        )
+    };
+    assert_eq!(
+        points.first().map(xy),
+        Some((course.start.x_m, course.start.y_m))
+    );
+    let (x_end, _) = points.last().map(xy).unwrap_or_default();
+    // The last tick starts within one tick (50 km/h: 0.46 m) of the line.
+    assert!(x_end > course.finish_x_m - 0.5, "{x_end}");
+    assert!(
+        points
+            .iter()
+            .map(xy)
+            .all(|(_, y)| y > course.road.y_min_m && y < course.road.y_max_m)
+    );
+    let (status, _) = api.call("GET", &uri, Some(ANN), None).await;
+    assert_eq!(status, StatusCode::NOT_FOUND);
+}

@@ -91,6 +91,12 @@ pub enum ApiError {
     Internal(#[source] Box<dyn std::error::Error + Send + Sync>),
 }
 
+impl From<std::convert::Infallible> for ApiError {
+    fn from(never: std::convert::Infallible) -> Self {
+        match never {}
+    }
+}
+
 impl From<crate::recording::store::InvalidId> for ApiError {
     fn from(e: crate::recording::store::InvalidId) -> Self {
         ApiError::InvalidId(e.0)

@@ -25,6 +25,7 @@ pub mod programs;
 pub mod protocol;
 pub mod quotas;
 pub mod recover;
+pub mod review;
 pub mod runs;
 pub mod sessions;
 pub mod settings;

@@ -24,7 +24,9 @@ use super::programs::ProgramView;
 use super::protocol::{ClientMsg, ServerMsg};
 use super::runs::{RunStarted, RunView};
 use super::sessions::{CreatedSession, SessionView, Trace};
-use super::{AppState, MAX_BODY_BYTES, REQUEST_TIMEOUT, misc, programs, runs, sessions, ws};
+use super::{
+    AppState, MAX_BODY_BYTES, REQUEST_TIMEOUT, misc, programs, review, runs, sessions, ws,
+};
 use crate::session::messages::Geometry;
 use axum::Json;
 
@@ -92,6 +94,13 @@ fn routes() -> ApiRouter<AppState> {
             get_with(sessions::geometry, |o| {
                 o.summary("What to draw: the course, its cones in hit-event order, the car")
                     .response::<200, Json<Geometry>>()
+                    .tag("sessions")
+            }),
+        )
+        .api_route(
+            "/api/sessions/{id}/expert-path",
+            get_with(review::expert_path, |o| {
+                o.summary("The path expert d1 drives on the session's course at its speed, for the review")
                     .tag("sessions")
             }),
         )
