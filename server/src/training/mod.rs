@@ -2,7 +2,11 @@
 //! post-test, retention) and the simulated learners that go through them.
 //!
 //! - `program`: the program document, its schema and rules
+//! - `learner`: the simulated learner's learning model (skill, reliance)
+//! - `estimate`: means over learners with 95 % confidence intervals
 //!
 //! Depends on `session` (a step's runs are sessions) and below; no I/O.
 
+pub mod estimate;
+pub mod learner;
 pub mod program;
