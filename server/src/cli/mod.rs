@@ -9,6 +9,7 @@ mod openapi;
 mod report;
 mod run;
 mod serve;
+mod study;
 
 use std::process::ExitCode;
 
@@ -44,6 +45,8 @@ pub enum Command {
     Report(report::ReportArgs),
     /// Run the server: live sessions over WebSocket, REST API, recordings.
     Serve(serve::ServeArgs),
+    /// Simulated learners through a training program in groups (no guidance, fixed, fading): tests with 95 % intervals.
+    Study(study::StudyArgs),
 }
 
 /// Parse the command line and run; errors are printed with their causes.
@@ -58,6 +61,7 @@ pub fn main() -> ExitCode {
         Command::Run(args) => run::run(args),
         Command::Report(args) => report::run(args),
         Command::Serve(args) => serve::run(args),
+        Command::Study(args) => study::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

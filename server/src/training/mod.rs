@@ -3,6 +3,7 @@
 //!
 //! - `program`: the program document, its schema and rules
 //! - `learner`: the simulated learner's learning model (skill, reliance)
+//! - `study`: learners in groups through a program, as one batch
 //! - `estimate`: means over learners with 95 % confidence intervals
 //!
 //! Depends on `session` (a step's runs are sessions) and below; no I/O.
@@ -10,3 +11,4 @@
 pub mod estimate;
 pub mod learner;
 pub mod program;
+pub mod study;

@@ -287,6 +287,21 @@ impl Step {
         }
     }
 
+    /// The guidance in force for this step's runs in a study group that
+    /// trains with `group`: off for tests; for training, the group's mode
+    /// with the step's own parameters (its fixed authority, its fading
+    /// parameters; the defaults where it has none).
+    pub fn guidance_in_group(&self, group: GuidanceChoice) -> GuidanceSpec {
+        if self.kind.is_test() {
+            GuidanceChoice::Off.into()
+        } else {
+            GuidanceSpec {
+                mode: group,
+                ..self.guidance.clone().unwrap_or_default()
+            }
+        }
+    }
+
     /// A label for people.
     pub fn label(&self, index: usize) -> String {
         self.name
@@ -392,6 +407,21 @@ mod tests {
         assert_eq!(s.guidance_in_force().mode, GuidanceChoice::Fixed);
         assert_eq!(
             step(StepKind::PostTest).guidance_in_force().mode,
+            GuidanceChoice::Off
+        );
+        s.guidance = Some(GuidanceSpec {
+            authority: Some(0.5),
+            ..GuidanceChoice::Fixed.into()
+        });
+        let fading = s.guidance_in_group(GuidanceChoice::Fading);
+        assert_eq!(
+            (fading.mode, fading.authority),
+            (GuidanceChoice::Fading, Some(0.5))
+        );
+        assert_eq!(
+            step(StepKind::Baseline)
+                .guidance_in_group(GuidanceChoice::Fixed)
+                .mode,
             GuidanceChoice::Off
         );
     }
