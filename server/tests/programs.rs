@@ -258,11 +258,14 @@ async fn the_next_step_is_driven_then_counted_and_compared() {
     assert_eq!(tom["comparison"]["post_test"]["pass_rate"], 1.0);
     assert_eq!(tom["comparison"]["retention"], Value::Null);
     // Group baseline over Tom (4 cones) and Ann (2): mean 3, n 2,
-    // half-width t(1) · s/√2 = 12.706 · √2/√2.
+    // half-width t(1) · s/√2 = 12.706 · √2/√2; the low end clipped at 0.
     let g = &p["group"]["baseline"]["cones_hit"];
-    assert_eq!((&g["mean"], &g["n"]), (&json!(3.0), &json!(2)));
+    assert_eq!(
+        (&g["mean"], &g["n"], &g["lo"]),
+        (&json!(3.0), &json!(2), &json!(0.0))
+    );
     let hi = g["hi"].as_f64().unwrap_or_default();
-    assert!((hi - (3.0 + 12.706)).abs() < 1e-9, "{g}");
+    assert!((hi - (3.0 + 12.706)).abs() < 1e-3, "{g}");
     // A trainee sees itself only, without the group.
     let (_, p) = api
         .call(
@@ -327,4 +330,113 @@ async fn progress_curves_split_by_context_and_skip_assisted_bests() {
         .call("GET", "/api/sessions?guidance=off", Some(INES), None)
         .await;
     assert_eq!(list, json!([]));
+}
+
+/// A study is a run kind: simulated learners through a program, the result
+/// in the run's document, the same as `drivecoach study` computes.
+#[tokio::test]
+async fn a_study_runs_as_a_run_kind() {
+    let api = Api::new("");
+    let tiny = json!({
+        "name": "tiny",
+        "steps": [
+            { "kind": "baseline", "runs": 1, "courses": ["slalom"], "speed": { "kind": "constant", "kmh": 40 } },
+            { "kind": "training", "runs": 1, "courses": ["slalom"], "speed": { "kind": "constant", "kmh": 40 } },
+            { "kind": "post_test", "runs": 1, "courses": ["slalom"], "speed": { "kind": "constant", "kmh": 40 } }
+        ]
+    });
+    let body =
+        json!({ "kind": "study", "learners": 2, "seed": 4, "expert": "d1", "program": tiny });
+    let (s, started) = api
+        .call("POST", "/api/runs", Some(INES), Some(body.clone()))
+        .await;
+    assert_eq!(s, StatusCode::ACCEPTED, "{started}");
+    let id = started["id"].as_str().unwrap_or_default().to_owned();
+    let mut run = Value::Null;
+    for _ in 0..600 {
+        run = api
+            .call("GET", &format!("/api/runs/{id}"), Some(INES), None)
+            .await
+            .1;
+        if run["status"] != "running" {
+            break;
+        }
+        tokio::time::sleep(std::time::Duration::from_millis(50)).await;
+    }
+    assert_eq!(run["status"], "done", "{run}");
+    let study = &run["study"];
+    assert_eq!(study["program"], "tiny");
+    // 3 groups × 2 learners × 3 runs.
+    assert_eq!(
+        (&study["runs"], &run["trials_done"]),
+        (&json!(18), &json!(18))
+    );
+    let groups: Vec<&Value> = study["groups"]
+        .as_array()
+        .map(|g| g.iter().map(|g| &g["guidance"]).collect())
+        .unwrap_or_default();
+    assert_eq!(groups, [&json!("off"), &json!("fixed"), &json!("fading")]);
+    assert_eq!(run["request"]["kind"], "study");
+    // The CLI's answer for the same request is the API's.
+    let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
+    let file = dir.path().join("tiny.json");
+    std::fs::write(&file, body["program"].to_string()).unwrap_or_else(|e| panic!("{e}"));
+    let bin = env!("CARGO_BIN_EXE_drivecoach");
+    let out = std::process::Command::new(bin)
+        .args([
+            "study",
+            "--learners",
+            "2",
+            "--seed",
+            "4",
+            "--expert",
+            "d1",
+            "--json",
+            "--program",
+        ])
+        .arg(&file)
+        .output()
+        .unwrap_or_else(|e| panic!("{e}"));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let cli: Value = serde_json::from_slice(&out.stdout).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(&cli, study);
+    // Refusals name what is wrong.
+    let a = api
+        .answer(
+            "POST",
+            "/api/runs",
+            Some(INES),
+            Some(json!({ "kind": "study", "learners": 0 })),
+        )
+        .await;
+    assert_eq!(a.status, StatusCode::BAD_REQUEST);
+    assert!(
+        a.body["error"]["message"]
+            .as_str()
+            .unwrap_or_default()
+            .contains("learners"),
+        "{}",
+        a.body
+    );
+    let a = api
+        .answer(
+            "POST",
+            "/api/runs",
+            Some(INES),
+            Some(json!({ "kind": "race", "learners": 2 })),
+        )
+        .await;
+    assert_eq!(a.status, StatusCode::BAD_REQUEST);
+    assert!(
+        a.body["error"]["message"]
+            .as_str()
+            .unwrap_or_default()
+            .contains("study:"),
+        "{}",
+        a.body
+    );
 }

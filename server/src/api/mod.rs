@@ -30,6 +30,7 @@ pub mod runs;
 pub mod sessions;
 pub mod settings;
 pub mod slots;
+pub mod studies;
 pub mod ws;
 
 use std::path::{Path, PathBuf};

@@ -29,6 +29,7 @@ use super::index::{Index, IndexError, SessionRow};
 use super::quotas::{QuotaConfig, RUN_RETRY_S, TrialLedger};
 use super::sessions::{IdPath, blocking, now_ms, rfc3339};
 use super::settings::{CourseChoice, SessionSettings, check_name, expert_or_default};
+use super::studies::{self, CreateStudy, PreparedStudy};
 use crate::expert::cnn::CnnModel;
 use crate::recording::recorder::{RecordError, Recorder};
 use crate::recording::store::{SessionId, Store, StoreError};
@@ -41,6 +42,7 @@ use crate::session::spec::{
 };
 use crate::sim::plant::PlantParams;
 use crate::sim::time::SimTime;
+use crate::training::study::StudyResult;
 use crate::wire;
 
 /// Most trials in one run (the paper's protocol is 17).
@@ -88,6 +90,36 @@ pub struct CreateRun {
     pub expert: Option<ExpertChoice>,
 }
 
+/// `POST /api/runs`: automated trials, or (`"kind": "study"`) a study of
+/// simulated learners through a training program (`api::studies`).
+#[derive(Debug, Clone, Serialize, JsonSchema)]
+#[serde(untagged)]
+pub enum RunRequest {
+    /// A study.
+    Study(CreateStudy),
+    /// Trials.
+    Trials(CreateRun),
+}
+
+/// `"kind": "study"` is a study; anything else is trials, and when it is
+/// not, the error says why (an untagged enum would only say that no
+/// variant matched).
+impl<'de> Deserialize<'de> for RunRequest {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        use serde::de::Error;
+        let v = serde_json::Value::deserialize(d)?;
+        if v.get("kind").is_some() {
+            serde_json::from_value(v)
+                .map(Self::Study)
+                .map_err(|e| D::Error::custom(format!("study: {e}")))
+        } else {
+            serde_json::from_value(v)
+                .map(Self::Trials)
+                .map_err(D::Error::custom)
+        }
+    }
+}
+
 /// Run status.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "snake_case")]
@@ -126,7 +158,7 @@ pub struct RunView {
     /// Creation time, RFC 3339.
     pub created_at: String,
     /// The request.
-    pub request: CreateRun,
+    pub request: RunRequest,
     /// Trials finished.
     pub trials_done: usize,
     /// Results so far, by trial index.
@@ -135,6 +167,9 @@ pub struct RunView {
     pub summary: Option<BatchSummary>,
     /// Why it failed.
     pub error: Option<String>,
+    /// A study's result once done (`trials_done` counts its runs).
+    #[serde(default)]
+    pub study: Option<StudyResult>,
 }
 
 /// `202` body.
@@ -175,6 +210,28 @@ impl Runs {
 
     fn active(&self) -> std::sync::MutexGuard<'_, HashMap<SessionId, RunView>> {
         self.active.lock().unwrap_or_else(|p| p.into_inner())
+    }
+
+    /// The worker permits.
+    pub fn pool(&self) -> &Arc<Semaphore> {
+        &self.pool
+    }
+
+    /// Whether the server is shutting down.
+    pub fn closing(&self) -> bool {
+        self.closing.is_cancelled()
+    }
+
+    /// Change an active run's status document.
+    pub fn update(&self, id: SessionId, f: impl FnOnce(&mut RunView)) {
+        if let Some(v) = self.active().get_mut(&id) {
+            f(v);
+        }
+    }
+
+    /// Remove an active run's status document (it is over).
+    pub fn take(&self, id: SessionId) -> Option<RunView> {
+        self.active().remove(&id)
     }
 
     /// Start no new trial; wait for the trials in flight.
@@ -247,6 +304,14 @@ fn plan_for(req: &CreateRun, has_model: bool) -> ApiResult<(TrialPlan, String)> 
         seed: req.seed.unwrap_or(1),
     };
     Ok((plan, course_name))
+}
+
+/// What a run does.
+enum Work {
+    /// Trials of a plan, their course listed under a name.
+    Trials(Box<TrialPlan>, String),
+    /// A study.
+    Study(Box<PreparedStudy>),
 }
 
 /// What a run's trials share.
@@ -405,20 +470,31 @@ async fn drive(ctx: RunContext, trials: usize) {
 pub async fn create(
     State(state): State<AppState>,
     caller: Caller,
-    ApiJson(req): ApiJson<CreateRun>,
+    ApiJson(req): ApiJson<RunRequest>,
 ) -> ApiResult<(StatusCode, Json<RunStarted>)> {
     check_name("owner", &caller.name)?;
     if state.runs.closing.is_cancelled() {
         return Err(ApiError::ShuttingDown);
     }
-    let (plan, course) = plan_for(&req, state.model.is_some())?;
-    if plan.spec.expert == Some(ExpertChoice::Cnn) && state.model.is_none() {
-        return Err(ApiError::BadRequest(SpecError::NoModel.to_string()));
-    }
-    let quotas = &state.config.quotas;
-    quotas.check_disk(state.store.dir())?;
     let id = SessionId::new();
-    let trials = req.trials;
+    let (trials, work) = match &req {
+        RunRequest::Trials(r) => {
+            let (plan, course) = plan_for(r, state.model.is_some())?;
+            if plan.spec.expert == Some(ExpertChoice::Cnn) && state.model.is_none() {
+                return Err(ApiError::BadRequest(SpecError::NoModel.to_string()));
+            }
+            state.config.quotas.check_disk(state.store.dir())?;
+            let trials = r.trials;
+            (trials, Work::Trials(Box::new(plan), course))
+        }
+        RunRequest::Study(r) => {
+            let (index, model, r) = (state.index.clone(), state.model.clone(), r.clone());
+            let threads = NonZeroUsize::new(state.runs.workers).unwrap_or(NonZeroUsize::MIN);
+            let study = blocking(move || r.prepare(&index, model.as_ref(), threads)).await?;
+            (study.runs, Work::Study(Box::new(study)))
+        }
+    };
+    let quotas = &state.config.quotas;
     {
         // Checked and booked under the lock, so simultaneous requests cannot all pass.
         let mut active = state.runs.active();
@@ -450,23 +526,35 @@ pub async fn create(
                 trials: Vec::new(),
                 summary: None,
                 error: None,
+                study: None,
             },
         );
     }
     tracing::info!(run = %id, owner = %caller.name, "run started");
-    let ctx = RunContext {
-        plan,
-        model: state.model.clone(),
-        run_id: id,
-        owner: caller.name.clone(),
-        course,
-        store: state.store.clone(),
-        index: state.index.clone(),
-        runs: Arc::clone(&state.runs),
-        metrics: Arc::clone(&state.metrics),
-        quotas: state.config.quotas.clone(),
-    };
-    state.runs.tasks.spawn(drive(ctx, trials));
+    match work {
+        Work::Trials(plan, course) => {
+            let ctx = RunContext {
+                plan: *plan,
+                model: state.model.clone(),
+                run_id: id,
+                owner: caller.name.clone(),
+                course,
+                store: state.store.clone(),
+                index: state.index.clone(),
+                runs: Arc::clone(&state.runs),
+                metrics: Arc::clone(&state.metrics),
+                quotas: state.config.quotas.clone(),
+            };
+            state.runs.tasks.spawn(drive(ctx, trials));
+        }
+        Work::Study(study) => {
+            let (runs, index) = (Arc::clone(&state.runs), state.index.clone());
+            state
+                .runs
+                .tasks
+                .spawn(studies::drive(runs, index, id, *study));
+        }
+    }
     Ok((
         StatusCode::ACCEPTED,
         Json(RunStarted {

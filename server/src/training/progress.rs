@@ -11,13 +11,13 @@
 //! A test's scores are over its runs: pass rate (share of passed runs),
 //! mean cone hits, mean RMS error against the expert. A group's are the
 //! means over its trainees of each trainee's score, with Student's t
-//! intervals ([`MeanCi`]). Pure: the caller passes the clock.
+//! intervals clipped to each quantity's bounds ([`Estimate`]). Pure: the caller passes the clock.
 
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
+use super::estimate::Estimate;
 use super::program::{Program, StepKind};
-use super::stats::MeanCi;
 use crate::session::spec::{GuidanceSpec, SpeedSpec};
 
 /// One finished run of a program.
@@ -95,11 +95,11 @@ pub struct Comparison {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct GroupScores {
     /// Pass rate.
-    pub pass_rate: MeanCi,
+    pub pass_rate: Estimate,
     /// Cones per run.
-    pub cones_hit: MeanCi,
+    pub cones_hit: Estimate,
     /// RMS error, deg (trainees with an expert only).
-    pub rms_error_deg: Option<MeanCi>,
+    pub rms_error_deg: Option<Estimate>,
 }
 
 /// A group's tests side by side.
@@ -231,10 +231,15 @@ pub fn test_scores<'a>(runs: impl Iterator<Item = &'a ProgramRun>) -> Option<Tes
 
 /// A group's scores from its trainees' scores of one test.
 pub fn group_scores(trainees: &[TestScores]) -> Option<GroupScores> {
+    if trainees.is_empty() {
+        return None;
+    }
+    let of = |f: fn(&TestScores) -> f64| trainees.iter().map(f).collect::<Vec<f64>>();
+    let errors: Vec<f64> = trainees.iter().filter_map(|t| t.rms_error_deg).collect();
     Some(GroupScores {
-        pass_rate: MeanCi::of(trainees.iter().map(|t| t.pass_rate))?,
-        cones_hit: MeanCi::of(trainees.iter().map(|t| t.cones_hit))?,
-        rms_error_deg: MeanCi::of(trainees.iter().filter_map(|t| t.rms_error_deg)),
+        pass_rate: Estimate::rate(&of(|t| t.pass_rate)),
+        cones_hit: Estimate::non_negative(&of(|t| t.cones_hit)),
+        rms_error_deg: (!errors.is_empty()).then(|| Estimate::non_negative(&errors)),
     })
 }
 
@@ -322,9 +327,12 @@ mod tests {
         };
         let g = group_scores(&[t(0.0, 4.0), t(1.0, 0.0), t(0.5, 2.0)])
             .unwrap_or_else(|| panic!("empty"));
-        // Pass rates 0, 1, 0.5: mean 0.5, s = 0.5, half-width 4.303 · 0.5/√3.
+        // Pass rates 0, 1, 0.5: mean 0.5, s = 0.5, half-width 4.303 · 0.5/√3
+        // = 1.242, clipped to [0, 1].
         assert!((g.pass_rate.mean - 0.5).abs() < 1e-12);
-        assert!((g.pass_rate.hi - (0.5 + 4.303 * 0.5 / 3f64.sqrt())).abs() < 1e-9);
+        assert_eq!((g.pass_rate.lo, g.pass_rate.hi), (0.0, 1.0));
+        // Cones 4, 0, 2: mean 2, s = 2, half-width 4.303 · 2/√3 = 4.969.
+        assert!((g.cones_hit.hi - (2.0 + 4.303 * 2.0 / 3f64.sqrt())).abs() < 1e-3);
         assert_eq!(g.cones_hit.mean, 2.0);
         assert_eq!(g.rms_error_deg, None);
         assert_eq!(group_scores(&[]), None);
