@@ -135,7 +135,9 @@ def test_off_road_and_a_finish_crossed_off_the_road_fail(server):
     assert not v["passed"] and not v["completed"], v
     assert kinds(s)[0] == "off_road" and kinds(s)[-1] == "finished_off_road", kinds(s)
     off = v["reasons"][0]
-    assert off["y_m"] > 1.5 and off["duration_s"] > 0 and "left" in off["text"]
+    # The footprint (4.5 × 1.8 m, turned towards the edge) crosses y = 3
+    # while the centre of gravity is still 1–2 m inside.
+    assert 1.0 < off["y_m"] < 3.0 and off["duration_s"] > 0 and "left" in off["text"], off
     assert s["completed"] is False
 
 
