@@ -7,7 +7,7 @@ import { after, before, test } from 'node:test';
 import assert from 'node:assert/strict';
 import { randomUUID } from 'node:crypto';
 import { join } from 'node:path';
-import { fakeGamepadScript, outDir, poll, startBrowser, startServer } from './harness.mjs';
+import { fakeGamepadScript, outDir, poll, startBrowser, startServer, watch } from './harness.mjs';
 
 let server;
 let browser;
@@ -26,14 +26,6 @@ after(async () => {
   await browser?.close();
   await server?.stop();
 });
-
-/** Fails the test on any uncaught page error; collects console errors. */
-function watch(page) {
-  const errors = [];
-  page.on('pageerror', (e) => errors.push(`pageerror: ${e.message}`));
-  page.on('console', (m) => m.type() === 'error' && errors.push(`console: ${m.text()}`));
-  return errors;
-}
 
 /** Pixels of one colour (±tolerance) on a canvas: proof a series was drawn. */
 async function colouredPixels(page, selector, rgb, tol = 40) {
@@ -216,7 +208,7 @@ test('the finished session is on the dashboard and its review plots data', async
 
   await page.click(`${row} a.review`);
   await page.waitForURL(new RegExp(`#/sessions/${sessionId}$`));
-  await poll(async () => (await page.getAttribute('main', 'data-plots')) === '4', { what: 'four charts' });
+  await poll(async () => (await page.getAttribute('main', 'data-plots')) === '5', { what: 'five charts' });
   for (const cls of ['path', 'steer', 'speed', 'torque']) {
     const n = Number(await page.getAttribute(`.plot.${cls}`, 'data-points'));
     assert.ok(n > 30, `${cls} chart has data: ${n} points`);
@@ -228,7 +220,7 @@ test('the finished session is on the dashboard and its review plots data', async
   assert.ok((await colouredPixels(page, '.plot.speed canvas', [240, 180, 41], 30)) > 50, 'speed drawn');
   assert.ok((await colouredPixels(page, '.plot.torque canvas', [255, 123, 114], 30)) > 30, 'torque drawn');
   assert.match(await page.textContent('table.metrics'), /cones hit/);
-  assert.equal(await page.getAttribute('.plot.path', 'data-series'), '2', 'one path per attempt (a reset)');
+  assert.equal(await page.getAttribute('.plot.path', 'data-series'), '3', "one path per attempt (a reset), and the expert's");
   const eventsText = await page.textContent('table.events');
   assert.match(eventsText, /\d+\.\d\dreset/, 'the reset is on the timeline');
   assert.match(eventsText, /start/, 'the start command is listed');
@@ -291,7 +283,7 @@ test('launch an automated run from the page and see its result', async () => {
   await page.goBack();
   // The trial's session opens in the review.
   await page.click('table.trials tbody tr a[href^="#/sessions/"]');
-  await poll(async () => (await page.getAttribute('main', 'data-plots')) === '4', { what: 'trial review charts' });
+  await poll(async () => (await page.getAttribute('main', 'data-plots')) === '5', { what: 'trial review charts' });
   assert.deepEqual(errors, []);
   await page.close();
 });

@@ -16,7 +16,7 @@
 import { after, before, test } from 'node:test';
 import assert from 'node:assert/strict';
 import { join } from 'node:path';
-import { outDir, poll, startBrowser, startServer } from './harness.mjs';
+import { outDir, poll, startBrowser, startServer, watch } from './harness.mjs';
 
 const TRAINEE = 'e2e-hana';
 let server;
@@ -31,13 +31,6 @@ after(async () => {
   await browser?.close();
   await server?.stop();
 });
-
-function watch(page) {
-  const errors = [];
-  page.on('pageerror', (e) => errors.push(`pageerror: ${e.message}`));
-  page.on('console', (m) => m.type() === 'error' && errors.push(`console: ${m.text()}`));
-  return errors;
-}
 
 const api = async (path) => {
   const r = await fetch(`${server.url}${path}`);

@@ -38,7 +38,7 @@ test('cruise, keyboard and pointer steer; after a server crash the page retries,
   await poll(async () => (await page.textContent('[data-k=target]')) === 'cruise 30', { what: 'the cruise target' });
   await poll(async () => Number(await page.textContent('[data-k=speed]')) >= 10, { what: 'the car to speed up on cruise' });
 
-  // Keyboard: holding ← turns the hand left (positive), and it self-centres.
+  // Keyboard: holding ← turns the hand left (positive); let go, it holds; C centres it.
   await page.keyboard.down('ArrowLeft');
   await page.waitForTimeout(400);
   const held = await poll(async () => {
@@ -46,7 +46,11 @@ test('cruise, keyboard and pointer steer; after a server crash the page retries,
     return v > 20 ? v : null;
   }, { what: 'the hand to turn left from the keyboard' });
   await page.keyboard.up('ArrowLeft');
-  await poll(async () => Math.abs(Number(await page.textContent('[data-k=hand]'))) < 1, { what: 'self-centring' });
+  await page.waitForTimeout(300);
+  assert.ok(Number(await page.textContent('[data-k=hand]')) > 20, 'the hand holds its angle without a key');
+  await page.keyboard.down('KeyC');
+  await poll(async () => Math.abs(Number(await page.textContent('[data-k=hand]'))) < 1, { what: 'centring (C)' });
+  await page.keyboard.up('KeyC');
   assert.equal((await page.textContent('[data-k=source]')).trim(), 'keyboard');
   assert.ok(held > 20);
 

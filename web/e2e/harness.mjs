@@ -143,3 +143,11 @@ export async function poll(fn, { timeoutMs = 10000, intervalMs = 100, what = 'co
   }
   throw new Error(`timed out after ${timeoutMs} ms waiting for ${what} (last: ${JSON.stringify(last)})`);
 }
+
+/** Collects the page's uncaught errors and console errors, for a test to assert empty. */
+export function watch(page) {
+  const errors = [];
+  page.on('pageerror', (e) => errors.push(`pageerror: ${e.message}`));
+  page.on('console', (m) => m.type() === 'error' && errors.push(`console: ${m.text()}`));
+  return errors;
+}

@@ -15,7 +15,7 @@ import assert from 'node:assert/strict';
 import { mkdtempSync, rmSync, writeFileSync } from 'node:fs';
 import { tmpdir } from 'node:os';
 import { join } from 'node:path';
-import { outDir, poll, startBrowser, startServer } from './harness.mjs';
+import { outDir, poll, startBrowser, startServer, watch } from './harness.mjs';
 
 const TOKENS = { ines: 'instructor-token-e2e-programs-0123456789', ana: 'trainee-token-ana-programs-0123456789' };
 const PROGRAM = {
@@ -49,13 +49,6 @@ after(async () => {
   await server?.stop();
   if (confDir) rmSync(confDir, { recursive: true, force: true });
 });
-
-function watch(page) {
-  const errors = [];
-  page.on('pageerror', (e) => errors.push(`pageerror: ${e.message}`));
-  page.on('console', (m) => m.type() === 'error' && errors.push(`console: ${m.text()}`));
-  return errors;
-}
 
 async function signIn(context, token) {
   const page = await context.newPage();
@@ -180,4 +173,42 @@ test('an instructor creates a program and enrols a trainee, who drives the basel
   assert.deepEqual(anaErrors, []);
   await instructor.close();
   await trainee.close();
+});
+
+test('an instructor runs a study of simulated learners on a stored program and reads its result', async () => {
+  const context = await browser.newContext();
+  const page = await signIn(context, TOKENS.ines);
+  const errors = watch(page);
+  const api = asApi(TOKENS.ines);
+  const made = await fetch(`${server.url}/api/programs`, {
+    method: 'POST',
+    headers: { Authorization: `Bearer ${TOKENS.ines}`, 'Content-Type': 'application/json' },
+    body: JSON.stringify({ ...PROGRAM, name: 'e2e study program' }),
+  });
+  assert.equal(made.status, 201);
+  const program = await made.json();
+  await page.goto(`${server.url}/#/runs`);
+  await page.waitForSelector(`form.study-form select[name=program] option[value="${program.id}"]`, { state: 'attached' });
+  await page.selectOption('form.study-form select[name=program]', program.id);
+  await page.fill('form.study-form input[name=learners]', '2');
+  await page.selectOption('form.study-form select[name=study-expert]', 'd1');
+  await page.click('form.study-form button[type=submit]');
+  await page.waitForURL(/#\/runs\/[^/]+$/);
+  const id = decodeURIComponent(page.url().split('/').pop());
+  // The run page polls until the study is done, then shows its result.
+  await page.waitForSelector('table.study-result', { timeout: 60000 });
+  const run = await api(`/api/runs/${id}`);
+  assert.equal(run.status, 'done');
+  assert.equal(run.request.program_id, program.id);
+  // Three groups × the program's two tests (baseline, post-test).
+  assert.equal(await page.locator('table.study-result tbody tr').count(), 6);
+  for (const g of run.study.groups) {
+    const post = g.steps.find((s) => s.kind === 'post_test');
+    const cell = await page.textContent(`table.study-result tr[data-group="${g.guidance}"][data-kind="post_test"] td:nth-child(4)`);
+    assert.ok(cell.startsWith(`${Math.round(post.pass_rate.mean * 100)} %`), `${g.guidance}: ${cell} vs ${post.pass_rate.mean}`);
+  }
+  assert.equal(await page.locator('.ci-charts .ci-chart').count(), 3);
+  await page.screenshot({ path: join(outDir, 'study-result.png'), fullPage: true });
+  assert.deepEqual(errors, []);
+  await context.close();
 });

@@ -2,7 +2,7 @@ import { describe, expect, it } from 'vitest';
 import { backoffDelay } from '../src/lib/backoff';
 import { rumbleFor } from '../src/lib/haptics';
 import { degFromRad, formatLapTime, kmhFromMps, mpsFromKmh, radFromDeg } from '../src/lib/units';
-import { DriverControls, KEY_STEER_RATE_RADPS } from '../src/lib/input';
+import { DriverControls, KEY_RETURN_RATE_RADPS, KEY_STEER_RATE_RADPS } from '../src/lib/input';
 import { forwardPath } from '../src/lib/trace';
 
 describe('units at the UI edge', () => {
@@ -42,15 +42,15 @@ describe('reconnect backoff', () => {
 });
 
 describe('driver controls', () => {
-  it('keys turn the hand left (positive) and it self-centres', () => {
+  it('keys turn the hand left (positive) and it holds when released', () => {
     const c = new DriverControls();
     c.keyDown('ArrowLeft');
     c.update(0.1, []);
     expect(c.handAngle).toBeCloseTo(KEY_STEER_RATE_RADPS * 0.1);
     c.keyUp('ArrowLeft');
-    for (let i = 0; i < 10; i++) c.update(0.1, []);
-    expect(c.handAngle).toBe(0);
-    expect(c.message()).toMatchObject({ type: 'input', hand_angle_rad: 0 });
+    c.update(0.1, []);
+    expect(c.handAngle).toBeCloseTo(KEY_STEER_RATE_RADPS * 0.1 - KEY_RETURN_RATE_RADPS * 0.1);
+    expect(c.message()).toMatchObject({ type: 'input', hand_angle_rad: c.handAngle });
   });
   it('a moved gamepad stick takes over steering; stick right steers right', () => {
     const axes = [0, 0, 0, 0];
@@ -79,14 +79,27 @@ describe('path for an x-axis plot', () => {
 });
 
 describe('events of a recording', () => {
-  it('gives tick events their time and keeps the ones between ticks in order', async () => {
-    const { timedEvents } = await import('../src/lib/trace');
+  it('gives tick events their time, and the start and finish between ticks their tick\'s time (never "between ticks")', async () => {
+    const { timedEvents, eventTimeText } = await import('../src/lib/trace');
     const tick = (time_s: number, events: unknown[]) => ({ time_s, events }) as never;
     const start = { kind: 'control', command: 'start' } as const;
     const hit = { kind: 'cone_hit', cone: 3, set: 0, x_m: 1, y_m: 2 } as const;
     const fin = { kind: 'control', command: 'finish' } as const;
     const got = timedEvents([tick(0, []), tick(1.5, [hit])], [start, hit, fin]);
-    expect(got).toEqual([{ t_s: null, event: start }, { t_s: 1.5, event: hit }, { t_s: null, event: fin }]);
+    expect(got).toEqual([{ t_s: 0, event: start }, { t_s: 1.5, event: hit }, { t_s: 1.5, event: fin }]);
+    expect(got.map((e) => eventTimeText(e))).toEqual(['0.00', '1.50', '1.50']);
+  });
+  it('places a pause, a watchdog trip and a resume between the ticks of the tick events around them', async () => {
+    const { timedEvents, eventTimeText } = await import('../src/lib/trace');
+    // 30 ticks, 0.1 s apart; a cone hit at tick 5 and one at tick 20.
+    const hitA = { kind: 'cone_hit', cone: 1, set: 0, x_m: 1, y_m: 2 } as const;
+    const hitB = { kind: 'cone_hit', cone: 2, set: 0, x_m: 3, y_m: 2 } as const;
+    const ticks = Array.from({ length: 30 }, (_, i) => ({ time_s: i / 10, events: i === 5 ? [hitA] : i === 20 ? [hitB] : [] }) as never);
+    const c = (command: string) => ({ kind: 'control', command }) as const;
+    const stale = { kind: 'watchdog', state: 'paused' } as const;
+    const got = timedEvents(ticks, [c('start'), hitA, c('pause'), stale, c('start'), hitB, c('finish')]);
+    expect(got.map((e) => eventTimeText(e, 1))).toEqual(['0.0', '0.5', '0.5–2.0', '0.5–2.0', '0.5–2.0', '2.0', '2.9']);
+    expect(got.every((e) => e.t_s != null)).toBe(true);
   });
 });
 

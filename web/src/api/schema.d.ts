@@ -563,12 +563,12 @@ export interface paths {
                 cookie?: never;
             };
             /**
-             * @description `POST /api/runs`. Rules across fields, in the schema too: no pedals (no
-             *     person drives a run), and an autopilot always has guidance.
+             * @description `POST /api/runs`: automated trials, or (`"kind": "study"`) a study of
+             *     simulated learners through a training program (`api::studies`).
              */
             requestBody: {
                 content: {
-                    "application/json": components["schemas"]["CreateRun"];
+                    "application/json": components["schemas"]["RunRequest"];
                 };
             };
             responses: {
@@ -833,6 +833,54 @@ export interface paths {
                 };
             };
         };
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/sessions/{id}/expert-path": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /** The path expert d1 drives on the session's course at its speed, for the review */
+        get: {
+            parameters: {
+                query?: never;
+                header?: never;
+                path: {
+                    /** @description Session (or run) id: a UUID, hyphenated, lower-case hex. */
+                    id: string;
+                };
+                cookie?: never;
+            };
+            requestBody?: never;
+            responses: {
+                /** @description `GET /api/sessions/{id}/expert-path`. */
+                200: {
+                    headers: {
+                        [name: string]: unknown;
+                    };
+                    content: {
+                        "application/json": components["schemas"]["ExpertPath"];
+                    };
+                };
+                /** @description an error: `{ error: { code, message } }` with a stable code */
+                default: {
+                    headers: {
+                        [name: string]: unknown;
+                    };
+                    content: {
+                        "application/json": components["schemas"]["ErrorBody"];
+                    };
+                };
+            };
+        };
+        put?: never;
+        post?: never;
+        delete?: never;
         options?: never;
         head?: never;
         patch?: never;
@@ -1674,6 +1722,49 @@ export interface components {
              */
             trainee?: string | null;
         } & (unknown & unknown & unknown);
+        /** @description `POST /api/runs` for a study. */
+        CreateStudy: {
+            /**
+             * @description θd source (default `cnn` with a model, else `d1`).
+             * @default null
+             */
+            expert?: components["schemas"]["ExpertChoice"] | null;
+            /**
+             * @description The groups (default all three: off, fixed, fading).
+             * @default null
+             */
+            groups?: components["schemas"]["GuidanceChoice"][] | null;
+            /** @description `study`. */
+            kind: components["schemas"]["StudyKind"];
+            /**
+             * @description Learning-model parameters to change (default: the documented ones).
+             * @default null
+             */
+            learner_model?: components["schemas"]["LearnerModel"] | null;
+            /**
+             * Format: uint
+             * @description Learners per group, 1–200.
+             */
+            learners: number;
+            /**
+             * @description The program (default: the stored program `program_id`, else the
+             *     shipped default program).
+             * @default null
+             */
+            program?: components["schemas"]["Program"] | null;
+            /**
+             * Format: uuid
+             * @description A stored program's id, instead of `program`.
+             * @default null
+             */
+            program_id?: string | null;
+            /**
+             * Format: uint64
+             * @description Seed (default 1, like the CLI).
+             * @default null
+             */
+            seed?: number | null;
+        };
         /** @description One finished run. */
         CurvePoint: {
             /** @description Assisted (never a best). */
@@ -1770,6 +1861,29 @@ export interface components {
             /** @description Human-readable explanation. */
             message: string;
         };
+        /** @description A mean with its confidence interval. */
+        Estimate: {
+            /**
+             * Format: double
+             * @description Upper end of the 95 % interval.
+             */
+            hi: number;
+            /**
+             * Format: double
+             * @description Lower end of the 95 % interval.
+             */
+            lo: number;
+            /**
+             * Format: double
+             * @description The mean over units.
+             */
+            mean: number;
+            /**
+             * Format: uint
+             * @description Units averaged.
+             */
+            n: number;
+        };
         /** @description Something that happened during a tick. */
         Event: {
             /**
@@ -1821,6 +1935,18 @@ export interface components {
         };
         /** @description Who says which angle an expert would hold (θd). */
         ExpertChoice: "cnn" | "d1" | "d2" | "d3" | "d4";
+        /** @description `GET /api/sessions/{id}/expert-path`. */
+        ExpertPath: {
+            /** @description Who drove it (`d1`). */
+            expert: string;
+            /** @description The path of its centre of gravity, one point per 30 Hz tick. */
+            points: components["schemas"]["PathPoint"][];
+            /**
+             * @description At what speed: the session's (a pedal session: constant at its mean
+             *     speed, or 40 km/h before it has one).
+             */
+            speed: components["schemas"]["SpeedSpec"];
+        };
         /**
          * @description Parameters of performance-based fading. Errors are wheel angles in
          *     radians; the defaults are round numbers of degrees.
@@ -1991,14 +2117,66 @@ export interface components {
             /** @description Retention. */
             retention?: components["schemas"]["GroupScores"] | null;
         };
+        /** @description One group. */
+        GroupResult: {
+            /** @description Every run of the program, in order. */
+            curve: components["schemas"]["GroupRun"][];
+            /** @description The guidance of its training steps. */
+            guidance: components["schemas"]["GuidanceChoice"];
+            /** @description Every step of the program, in order. */
+            steps: components["schemas"]["StepResult"][];
+            /**
+             * @description Mean guidance authority over all training runs (per learner, then
+             *     across learners).
+             */
+            training_authority: components["schemas"]["Estimate"];
+        };
+        /** @description The group's mean over learners at one run of the program (a learning curve). */
+        GroupRun: {
+            /**
+             * Format: double
+             * @description Mean guidance authority.
+             */
+            authority: number;
+            /**
+             * Format: double
+             * @description Mean cones touched.
+             */
+            cone_hits: number;
+            /**
+             * Format: double
+             * @description Share of learners whose run passed.
+             */
+            pass_rate: number;
+            /**
+             * Format: double
+             * @description Mean reliance in force.
+             */
+            reliance: number;
+            /**
+             * Format: uint32
+             * @description 0-based run in the step.
+             */
+            run: number;
+            /**
+             * Format: double
+             * @description Mean skill in force.
+             */
+            skill: number;
+            /**
+             * Format: uint
+             * @description Step index (0-based, as everywhere in the API).
+             */
+            step: number;
+        };
         /** @description A group's scores of one test, over trainees. */
         GroupScores: {
             /** @description Cones per run. */
-            cones_hit: components["schemas"]["MeanCi"];
+            cones_hit: components["schemas"]["Estimate"];
             /** @description Pass rate. */
-            pass_rate: components["schemas"]["MeanCi"];
+            pass_rate: components["schemas"]["Estimate"];
             /** @description RMS error, deg (trainees with an expert only). */
-            rms_error_deg?: components["schemas"]["MeanCi"] | null;
+            rms_error_deg?: components["schemas"]["Estimate"] | null;
         };
         /** @description How much guidance a trainee gets. */
         GuidanceChoice: "off" | "fixed" | "fading";
@@ -2095,6 +2273,120 @@ export interface components {
              */
             throttle: number;
         };
+        /**
+         * @description The parameters of the learning model: one table, documented with its
+         *     sources in `docs/learners.md`. Rates are per run; times in hours.
+         */
+        LearnerModel: {
+            /**
+             * Format: double
+             * @description `C`: failures in a run that make the error `1 − 1/e` (≈ 0.63).
+             * @default 3
+             */
+            error_scale?: number;
+            /**
+             * Format: double
+             * @description `τ_f`: time constant of the fast state's decay across a gap, h.
+             * @default 1
+             */
+            fast_forget_h?: number;
+            /**
+             * Format: double
+             * @description `B_f`: fast state gained per unit of error.
+             * @default 0.21
+             */
+            fast_rate?: number;
+            /**
+             * Format: double
+             * @description `A_f`: share of the fast state kept from one run to the next.
+             * @default 0.59
+             */
+            fast_retention?: number;
+            /**
+             * Format: double
+             * @description Failures a spin or not completing the run count as.
+             * @default 3
+             */
+            gross_failure?: number;
+            /**
+             * Format: double
+             * @description Skill on arrival is drawn uniformly from `[0, initial_skill_max]`.
+             * @default 0.1
+             */
+            initial_skill_max?: number;
+            /**
+             * Format: double
+             * @description Seconds off the road that count as one failure, s.
+             * @default 1
+             */
+            off_road_unit_s?: number;
+            /**
+             * Format: double
+             * @description The rate multiplier `λ` is drawn uniformly from `[1 − spread, 1 + spread]`.
+             * @default 0.4
+             */
+            rate_spread?: number;
+            /**
+             * Format: double
+             * @description `T`: share of the aligning-torque anticipation lost at full reliance.
+             * @default 1
+             */
+            reliance_compensation?: number;
+            /**
+             * Format: double
+             * @description `K_down`: reliance lost per run without guidance, times the reliance.
+             * @default 0.25
+             */
+            reliance_decay?: number;
+            /**
+             * Format: double
+             * @description `K_up`: reliance gained per run at full authority, times what is left to 1.
+             * @default 0.2
+             */
+            reliance_gain?: number;
+            /**
+             * Format: double
+             * @description `G`: share of grip stiffness and damping lost at full reliance.
+             * @default 0.5
+             */
+            reliance_grip?: number;
+            /**
+             * Format: double
+             * @description `H`: growth of the correction threshold at full reliance (1 doubles it).
+             * @default 1
+             */
+            reliance_threshold?: number;
+            /**
+             * Format: double
+             * @description `τ_s`: time constant of the slow state's decay across a gap, h.
+             * @default 240
+             */
+            slow_forget_h?: number;
+            /**
+             * Format: double
+             * @description `B_s`: slow state gained per unit of error.
+             * @default 0.02
+             */
+            slow_rate?: number;
+            /**
+             * Format: double
+             * @description `A_s`: share of the slow state kept from one run to the next.
+             * @default 0.992
+             */
+            slow_retention?: number;
+            /**
+             * @description The expert a fully skilled learner drives like.
+             * @default d1
+             */
+            target?: components["schemas"]["DriverChoice"];
+            /**
+             * Format: double
+             * @description `U`: use-dependent gain per run at full authority, times the skill
+             *     still to learn (a guided run repeats the expert's movement).
+             * @default 0.01
+             */
+            use_rate?: number;
+        };
         /** @description Listing filters. */
         ListQuery: {
             /** @description Only assisted (true) or unassisted (false) runs. */
@@ -2135,29 +2427,6 @@ export interface components {
              * @description Created before (RFC 3339).
              */
             until?: string | null;
-        };
-        /** @description A mean and its 95 % confidence interval. */
-        MeanCi: {
-            /**
-             * Format: double
-             * @description Upper end of the 95 % interval.
-             */
-            hi: number;
-            /**
-             * Format: double
-             * @description Lower end of the 95 % interval.
-             */
-            lo: number;
-            /**
-             * Format: double
-             * @description The mean.
-             */
-            mean: number;
-            /**
-             * Format: uint32
-             * @description How many values.
-             */
-            n: number;
         };
         /** @description The start of a recording: everything needed to reproduce the run. */
         MetaRecord: {
@@ -2218,6 +2487,24 @@ export interface components {
         };
         /** @description Which side of a cone set the car must pass on. */
         PassSide: "left" | "right";
+        /** @description A point of a path. */
+        PathPoint: {
+            /**
+             * Format: double
+             * @description Heading, rad.
+             */
+            heading_rad: number;
+            /**
+             * Format: double
+             * @description x, m.
+             */
+            x_m: number;
+            /**
+             * Format: double
+             * @description y, m.
+             */
+            y_m: number;
+        };
         /** @description All physical parameters of a run. */
         PlantParams: {
             /**
@@ -2359,6 +2646,11 @@ export interface components {
         };
         /** @description A role. */
         Role: "instructor" | "trainee";
+        /**
+         * @description `POST /api/runs`: automated trials, or (`"kind": "study"`) a study of
+         *     simulated learners through a training program (`api::studies`).
+         */
+        RunRequest: components["schemas"]["CreateStudy"] | components["schemas"]["CreateRun"];
         /** @description `202` body. */
         RunStarted: {
             /** @description Id. */
@@ -2379,9 +2671,14 @@ export interface components {
             /** @description Creator. */
             owner: string;
             /** @description The request. */
-            request: components["schemas"]["CreateRun"];
+            request: components["schemas"]["RunRequest"];
             /** @description Status. */
             status: components["schemas"]["RunStatus"];
+            /**
+             * @description A study's result once done (`trials_done` counts its runs).
+             * @default null
+             */
+            study?: components["schemas"]["StudyResult"] | null;
             /** @description Aggregate metrics once done. */
             summary?: components["schemas"]["BatchSummary"] | null;
             /** @description Results so far, by trial index. */
@@ -2614,6 +2911,40 @@ export interface components {
         };
         /** @description What a step is for. */
         StepKind: "baseline" | "training" | "post_test" | "retention";
+        /** @description One group's result for one step of the program. */
+        StepResult: {
+            /** @description Cones touched per run. */
+            cone_hits: components["schemas"]["Estimate"];
+            /** @description What the step is for. */
+            kind: components["schemas"]["StepKind"];
+            /** @description Its label. */
+            label: string;
+            /** @description Mean guidance authority (0 in tests). */
+            mean_authority: components["schemas"]["Estimate"];
+            /** @description Share of runs passed (the verdict), in [0, 1]. */
+            pass_rate: components["schemas"]["Estimate"];
+            /** @description The model's reliance on guidance during the step's runs, in [0, 1]. */
+            reliance: components["schemas"]["Estimate"];
+            /** @description RMS wheel-angle error against the expert, deg. */
+            rms_error_vs_expert_deg: components["schemas"]["Estimate"];
+            /**
+             * Format: uint
+             * @description Runs of the group in the step (learners × runs per learner).
+             */
+            runs: number;
+            /**
+             * Format: uint32
+             * @description Runs of each learner in the step.
+             */
+            runs_per_learner: number;
+            /** @description The model's skill in force during the step's runs, in [0, 1]. */
+            skill: components["schemas"]["Estimate"];
+            /**
+             * Format: uint
+             * @description Step index (0-based, as everywhere in the API).
+             */
+            step: number;
+        };
         /** @description One step's state for one trainee. */
         StepState: {
             /**
@@ -2632,6 +2963,34 @@ export interface components {
             runs: number;
             /** @description Sessions of the step, in order. */
             sessions: string[];
+        };
+        /** @description The `kind` of a study request. */
+        StudyKind: "study";
+        /** @description The result of a study (`drivecoach study --json`). */
+        StudyResult: {
+            /** @description Who gave θd. */
+            expert: components["schemas"]["ExpertChoice"];
+            /** @description The groups, in the order asked. */
+            groups: components["schemas"]["GroupResult"][];
+            /** @description The learning model's parameters. */
+            learner_model: components["schemas"]["LearnerModel"];
+            /**
+             * Format: uint
+             * @description Learners per group.
+             */
+            learners: number;
+            /** @description The program's name. */
+            program: string;
+            /**
+             * Format: uint
+             * @description Simulated runs in all.
+             */
+            runs: number;
+            /**
+             * Format: uint64
+             * @description The seed.
+             */
+            seed: number;
         };
         /** @description The end of a recording: the run's metrics. */
         SummaryRecord: {

@@ -1,9 +1,9 @@
-//! Session list and detail calls, and a session's served geometry (course,
-//! cones in hit-event order, car): the browser draws what the server says
-//! and never re-derives it.
+//! Session list and detail calls, a session's served geometry (course,
+//! cones in hit-event order, car) and the expert's path on its course: the
+//! browser draws what the server says and never re-derives it.
 
 import { api, ApiError, errorText } from './client';
-import type { Geometry, SessionInfo } from './types';
+import type { ExpertPath, Geometry, SessionInfo } from './types';
 
 export interface SessionFilter {
   trainee?: string;
@@ -60,6 +60,20 @@ export async function getGeometry(id: string): Promise<Geometry> {
   const g = await api<Geometry>(`/api/sessions/${encodeURIComponent(id)}/geometry`);
   geometries.set(id, g);
   return g;
+}
+
+/** Expert paths asked for (the server drives the expert to make one: ask once per session). */
+const expertPaths = new Map<string, Promise<ExpertPath>>();
+
+/** The path the expert d1 drives on the session's course at its speed (`GET /api/sessions/{id}/expert-path`). */
+export function getExpertPath(id: string): Promise<ExpertPath> {
+  let p = expertPaths.get(id);
+  if (!p) {
+    p = api<ExpertPath>(`/api/sessions/${encodeURIComponent(id)}/expert-path`);
+    p.catch(() => expertPaths.delete(id));
+    expertPaths.set(id, p);
+  }
+  return p;
 }
 
 /**

@@ -1,6 +1,12 @@
 //! The driver's controls, merged from keyboard, pointer drag on the wheel
 //! widget and a gamepad or wheel (Gamepad API). Whichever device moved last
 //! steers. Produces the `input` message the server expects each tick.
+//!
+//! Keyboard steering is a hand on the wheel: a held ← or → turns it at the
+//! key rate (tunable, human-like: see `KEY_STEER_RATES_DEGPS`); released,
+//! the hand holds its angle, drifting back to centre only slowly
+//! (`KEY_RETURN_RATE_RADPS`), so an angle is held without tapping; C
+//! brings it back to centre at the key rate.
 
 import { applyAxisCalibration, applyPedalCalibration, type AxisCalibration, type PedalCalibration, DEFAULT_STEER } from './calibration';
 import { clamp, radFromDeg } from './units';
@@ -11,9 +17,21 @@ export type SteerSource = 'keyboard' | 'pointer' | 'gamepad' | 'hands_off';
 /** The driver's `input` frame (generated from the server's `ClientMsg`). */
 export type InputMessage = Extract<ClientMsg, { type: 'input' }>;
 
-/** Keyboard steering: hand angle rate while a key is held, and the self-centring rate. */
-export const KEY_STEER_RATE_RADPS = radFromDeg(240);
-export const KEY_CENTRE_RATE_RADPS = radFromDeg(360);
+/**
+ * Keyboard steering rates to choose from, °/s. A driver's hands turn a
+ * wheel at roughly 100–300 °/s in a brisk manoeuvre; 180 °/s takes the
+ * hand to a slalom's ±90° in half a second.
+ */
+export const KEY_STEER_RATES_DEGPS = [90, 180, 270] as const;
+/** The default keyboard steering rate (while ← or → is held), °/s and rad/s. */
+export const KEY_STEER_RATE_DEGPS = 180;
+export const KEY_STEER_RATE_RADPS = radFromDeg(KEY_STEER_RATE_DEGPS);
+/**
+ * With no steering key held the hand drifts back to centre this slowly,
+ * rad/s (10 °/s): a held 90° loses a ninth in a second, so an angle is held
+ * through a bend, yet a run never ends with the wheel forgotten turned.
+ */
+export const KEY_RETURN_RATE_RADPS = radFromDeg(10);
 /** Furthest the keyboard or pointer may turn the hand (the wheel's lock is ±450°). */
 export const HAND_LIMIT_RAD = radFromDeg(450);
 /** Pedal ramp for keys: 0 → 1 in this time, s. */
@@ -33,6 +51,26 @@ const KEYS_LEFT = new Set(['ArrowLeft', 'KeyA']);
 const KEYS_RIGHT = new Set(['ArrowRight', 'KeyD']);
 const KEYS_THROTTLE = new Set(['ArrowUp', 'KeyW']);
 const KEYS_BRAKE = new Set(['ArrowDown', 'KeyS']);
+const KEYS_CENTRE = new Set(['KeyC']);
+
+/** Which steering keys are held. */
+export interface SteerKeys {
+  left: boolean;
+  right: boolean;
+  centre: boolean;
+}
+
+/**
+ * The keyboard hand after `dt_s`: ← or → alone turns it at `rate_radps`
+ * (to ±`HAND_LIMIT_RAD`); C alone brings it towards centre at `rate_radps`;
+ * nothing (or ← and → together) lets it drift to centre at
+ * `KEY_RETURN_RATE_RADPS`. Never overshoots centre.
+ */
+export function keySteer(angle_rad: number, keys: SteerKeys, dt_s: number, rate_radps = KEY_STEER_RATE_RADPS): number {
+  if (keys.left !== keys.right) return clamp(angle_rad + (keys.left ? 1 : -1) * rate_radps * dt_s, -HAND_LIMIT_RAD, HAND_LIMIT_RAD);
+  const step = (keys.centre ? rate_radps : KEY_RETURN_RATE_RADPS) * dt_s;
+  return Math.abs(angle_rad) <= step ? 0 : angle_rad - Math.sign(angle_rad) * step;
+}
 
 export class DriverControls {
   source: SteerSource = 'keyboard';
@@ -44,14 +82,16 @@ export class DriverControls {
   steerAxis = 0;
   gamepad: GamepadSetup = DEFAULT_GAMEPAD;
   gamepadIndex: number | null = null;
+  /** Keyboard steering rate, rad/s (the drive page lets the driver choose it). */
+  keyRate_radps = KEY_STEER_RATE_RADPS;
   private readonly held = new Set<string>();
   private lastPadSteer: number | null = null;
   private padPedals = false;
 
   keyDown(code: string): boolean {
-    if (![KEYS_LEFT, KEYS_RIGHT, KEYS_THROTTLE, KEYS_BRAKE].some((s) => s.has(code))) return false;
+    if (![KEYS_LEFT, KEYS_RIGHT, KEYS_THROTTLE, KEYS_BRAKE, KEYS_CENTRE].some((s) => s.has(code))) return false;
     this.held.add(code);
-    if (KEYS_LEFT.has(code) || KEYS_RIGHT.has(code)) this.source = 'keyboard';
+    if (KEYS_LEFT.has(code) || KEYS_RIGHT.has(code) || KEYS_CENTRE.has(code)) this.source = 'keyboard';
     if (KEYS_THROTTLE.has(code) || KEYS_BRAKE.has(code)) this.padPedals = false;
     return true;
   }
@@ -85,15 +125,8 @@ export class DriverControls {
   /** Advances key ramps by `dt_s` and reads the gamepad (`pads` from `navigator.getGamepads()`). */
   update(dt_s: number, pads: ReadonlyArray<Gamepad | null>): void {
     const has = (s: Set<string>) => [...s].some((k) => this.held.has(k));
-    const left = has(KEYS_LEFT);
-    const right = has(KEYS_RIGHT);
     if (this.source === 'keyboard') {
-      if (left !== right) {
-        this.handAngle = clamp(this.handAngle + (left ? 1 : -1) * KEY_STEER_RATE_RADPS * dt_s, -HAND_LIMIT_RAD, HAND_LIMIT_RAD);
-      } else if (!left && !right) {
-        const step = KEY_CENTRE_RATE_RADPS * dt_s;
-        this.handAngle = Math.abs(this.handAngle) <= step ? 0 : this.handAngle - Math.sign(this.handAngle) * step;
-      }
+      this.handAngle = keySteer(this.handAngle, { left: has(KEYS_LEFT), right: has(KEYS_RIGHT), centre: has(KEYS_CENTRE) }, dt_s, this.keyRate_radps);
     }
     const ramp = dt_s / KEY_PEDAL_RAMP_S;
     if (!this.padPedals) {

@@ -3,7 +3,7 @@
 //! Which step is next and every statistic come from the server; this only
 //! formats them.
 
-import type { GuidanceSpec, MeanCi, NextStep, Program, SpeedSpec, StepKind, TestScores } from '../api/types';
+import type { GuidanceSpec, Estimate, NextStep, Program, SpeedSpec, StepKind, TestScores } from '../api/types';
 import { fmt } from './units';
 import { MISSING, percent } from './verdict';
 
@@ -62,7 +62,7 @@ export function testText(t: TestScores | null | undefined): string {
 }
 
 /** `0.50 [0.12, 0.88]`, scaled (`scale` 100 with `unit` " %" for rates). */
-export function meanCiText(m: MeanCi | null | undefined, digits = 1, scale = 1, unit = ''): string {
+export function meanCiText(m: Estimate | null | undefined, digits = 1, scale = 1, unit = ''): string {
   if (!m) return MISSING;
   const v = (x: number) => `${fmt(x * scale, digits)}${unit}`;
   return m.n > 1 ? `${v(m.mean)} [${v(m.lo)}, ${v(m.hi)}]` : `${v(m.mean)} (one trainee: no interval)`;

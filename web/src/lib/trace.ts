@@ -1,7 +1,16 @@
 //! A session's ticks as columns for plotting (seconds, degrees, km/h at
 //! this edge), plus its events with their times.
+//!
+//! Events recorded between ticks (control commands, the watchdog) carry no
+//! time in the trace: each is placed at the tick it belongs to from its
+//! place in the event topic, between the ticks of the tick events around it.
+//! An attempt's first `start` is at its first tick, a `reset` at the next
+//! attempt's first tick, `finish` at the last tick; any other is placed at
+//! the earliest tick it can belong to, with the latest one kept beside it
+//! (`until_s`) when the order leaves a choice.
 
 import type { Event as RunEvent, TickRecord } from '../api/types';
+import { angleDiff } from './interp';
 import { degFromRad, kmhFromMps } from './units';
 
 export interface TraceColumns {
@@ -16,12 +25,22 @@ export interface TraceColumns {
   torque_nm: number[];
   authority: number[];
   lat_accel_mps2: number[];
+  /** Heading, ° from +x counter-clockwise, unwrapped (continuous through ±180° within an attempt). */
+  heading_deg: number[];
 }
 
 export interface TimedEvent {
-  /** Time of the tick the event belongs to; null for one recorded between ticks (a control command while paused, say). */
+  /** Session time of the tick the event belongs to (the earliest it can be, for one between ticks); null only without ticks. */
   t_s: number | null;
+  /** For an event between ticks whose tick the order does not fix: the latest tick it can belong to. */
+  until_s?: number;
   event: RunEvent;
+}
+
+/** The time of an event in words: `12.30`, or `12.30–15.00` when only the ticks around it are known. */
+export function eventTimeText(e: TimedEvent, digits = 2): string {
+  if (e.t_s == null) return '–';
+  return e.until_s != null && e.until_s > e.t_s ? `${e.t_s.toFixed(digits)}–${e.until_s.toFixed(digits)}` : e.t_s.toFixed(digits);
 }
 
 /** Control tick period, s (30 Hz). */
@@ -59,8 +78,15 @@ export function attempts(ticks: readonly TickRecord[]): Array<[number, number]> 
 }
 
 export function columns(ticks: readonly TickRecord[]): TraceColumns {
-  const c: TraceColumns = { t_s: sessionTimes(ticks), x_m: [], y_m: [], wheel_deg: [], hand_deg: [], expert_deg: [], speed_kmh: [], speed_cmd_kmh: [], torque_nm: [], authority: [], lat_accel_mps2: [] };
+  const c: TraceColumns = { t_s: sessionTimes(ticks), x_m: [], y_m: [], wheel_deg: [], hand_deg: [], expert_deg: [], speed_kmh: [], speed_cmd_kmh: [], torque_nm: [], authority: [], lat_accel_mps2: [], heading_deg: [] };
+  let prev: TickRecord | null = null;
+  let heading = 0;
   for (const t of ticks) {
+    // Unwrapped within an attempt: add the short way round from the last tick.
+    if (prev == null || t.time_s < prev.time_s) heading = degFromRad(t.car.heading_rad);
+    else heading += degFromRad(angleDiff(prev.car.heading_rad, t.car.heading_rad));
+    c.heading_deg.push(heading);
+    prev = t;
     c.x_m.push(t.car.x_m);
     c.y_m.push(t.car.y_m);
     c.wheel_deg.push(degFromRad(t.wheel.angle_rad));
@@ -76,32 +102,73 @@ export function columns(ticks: readonly TickRecord[]): TraceColumns {
 }
 
 /**
- * Every event of a recording in order: those of the ticks with their tick's
- * session time (see `sessionTimes`), and those only in the event topic (recorded between ticks) without
- * one. `all` is the event topic (a superset of the ticks' events, same order).
+ * Every event of a recording in order, each at the session time of its
+ * tick (see `sessionTimes`): those of the ticks at their tick; those only
+ * in the event topic (recorded between ticks) where their order puts them
+ * (see the module's opening). `all` is the event topic (a superset of the
+ * ticks' events, same order).
  */
 export function timedEvents(ticks: readonly TickRecord[], all: readonly RunEvent[] = []): TimedEvent[] {
   const times = sessionTimes(ticks);
-  const inTicks: TimedEvent[] = [];
+  const inTicks: Array<{ tick: number; event: RunEvent }> = [];
   ticks.forEach((t, i) => {
-    for (const event of t.events) inTicks.push({ t_s: times[i]!, event });
+    for (const event of t.events) inTicks.push({ tick: i, event });
   });
-  if (all.length <= inTicks.length) return inTicks;
-  // A reset is known to sit just before the first tick of the next attempt.
-  const resetTimes = attempts(ticks).slice(1).map(([start]) => times[start]!);
+  const at = (i: number): TimedEvent['t_s'] => times[i] ?? null;
+  if (all.length <= inTicks.length) return inTicks.map(({ tick, event }) => ({ t_s: at(tick), event }));
+  const runs = attempts(ticks);
   const out: TimedEvent[] = [];
+  let run = 0; // the attempt the next event belongs to
+  let lastTick: number | null = null; // the tick of the last tick event placed in this attempt
+  let started = false; // this attempt's first start seen
   let j = 0;
   for (const event of all) {
     const next = inTicks[j];
     if (next && JSON.stringify(next.event) === JSON.stringify(event)) {
-      out.push(next);
+      while (run < runs.length - 1 && next.tick >= runs[run]![1]) [run, lastTick, started] = [run + 1, null, false];
+      out.push({ t_s: at(next.tick), event });
+      lastTick = next.tick;
       j++;
-    } else if (event.kind === 'control' && event.command === 'reset' && resetTimes.length > 0) {
-      out.push({ t_s: resetTimes.shift()!, event });
-    } else out.push({ t_s: null, event });
+      continue;
+    }
+    const [first, end] = runs[run] ?? [0, 0];
+    if (ticks.length === 0) {
+      out.push({ t_s: null, event });
+    } else if (event.kind === 'control' && event.command === 'reset' && run < runs.length - 1) {
+      // The next attempt's first tick, and the events after it belong to that attempt.
+      run++;
+      [lastTick, started] = [null, false];
+      out.push({ t_s: at(runs[run]![0]), event });
+    } else if (event.kind === 'control' && event.command === 'start' && !started && lastTick == null) {
+      started = true;
+      out.push({ t_s: at(first), event });
+    } else if (event.kind === 'control' && event.command === 'finish') {
+      out.push({ t_s: at(Math.max(first, end - 1)), event });
+    } else {
+      if (event.kind === 'control' && event.command === 'start') started = true;
+      const lo = lastTick ?? first;
+      const nextTick = next && next.tick < end ? next.tick : end - 1;
+      const hi = Math.max(lo, nextTick);
+      const e: TimedEvent = { t_s: at(lo), event };
+      if (hi > lo) e.until_s = times[hi]!;
+      out.push(e);
+    }
   }
   // Anything left (a tick event missing from the topic) still counts.
-  return out.concat(inTicks.slice(j));
+  return out.concat(inTicks.slice(j).map(({ tick, event }) => ({ t_s: at(tick), event })));
+}
+
+/** Headings, rad, as degrees without the jumps at ±180° (each step taken the short way round). */
+export function unwrappedDeg(rad: readonly number[]): number[] {
+  const out: number[] = [];
+  let prev: number | null = null;
+  let acc = 0;
+  for (const r of rad) {
+    acc = prev == null ? r : acc + angleDiff(prev, r);
+    prev = r;
+    out.push(degFromRad(acc));
+  }
+  return out;
 }
 
 /**

@@ -2,11 +2,11 @@
 //! (a group's baseline, post-test and retention). The intervals are the
 //! server's; `ciRange` only picks the axis.
 
-import type { MeanCi } from '../api/types';
+import type { Estimate } from '../api/types';
 
 export interface CiBar {
   label: string;
-  ci: MeanCi | null;
+  ci: Estimate | null;
 }
 
 const SVG = 'http://www.w3.org/2000/svg';

@@ -1,12 +1,13 @@
 //! The top-down view that follows the car: road, cone-set areas, cones
-//! (hit ones marked), start and finish lines, the car's recent path and the
-//! car itself with its front wheels turned. Course x (forward) points up the
+//! (hit ones marked), start and finish lines, the expert's path when one is
+//! given (from the server), the car's recent path and the car itself with
+//! its front wheels turned. Course x (forward) points up the
 //! screen and y (left) to the left, so the picture matches the driver's
 //! view of left and right. Everything drawn comes from the session's served
 //! `Geometry`: the cones where the server puts them (indexed like `cone_hit`
 //! events) and the car's own dimensions.
 
-import type { Geometry } from '../api/types';
+import type { Geometry, PathPoint } from '../api/types';
 import type { Pose } from '../lib/interp';
 import { ctx2d, fitCanvas } from './canvas';
 
@@ -16,6 +17,7 @@ export class SceneRenderer {
   private readonly ctx: CanvasRenderingContext2D;
   private readonly hit = new Set<number>();
   private trail: Array<[number, number]> = [];
+  private ghost: readonly PathPoint[] | null = null;
 
   constructor(
     private readonly canvas: HTMLCanvasElement,
@@ -36,6 +38,16 @@ export class SceneRenderer {
   reset(): void {
     this.hit.clear();
     this.trail = [];
+  }
+
+  /** The expert's path, drawn as a dashed green line; `null` for none. */
+  setGhost(points: readonly PathPoint[] | null): void {
+    this.ghost = points;
+  }
+
+  /** The path drawn behind the car, as course (x, y) points (a replay sets it for the scrubbed time). */
+  setTrail(points: ReadonlyArray<readonly [number, number]>): void {
+    this.trail = points.slice(-TRAIL_POINTS).map(([x, y]) => [x, y]);
   }
 
   get hitCount(): number {
@@ -149,6 +161,17 @@ export class SceneRenderer {
       c.lineWidth = 1;
       c.stroke();
     });
+
+    // The expert's path.
+    if (this.ghost && this.ghost.length > 1) {
+      c.strokeStyle = 'rgba(63, 185, 80, 0.85)';
+      c.lineWidth = 2;
+      c.setLineDash([6, 5]);
+      c.beginPath();
+      this.ghost.forEach((q, i) => (i ? c.lineTo(sx(q.y_m), sy(q.x_m)) : c.moveTo(sx(q.y_m), sy(q.x_m))));
+      c.stroke();
+      c.setLineDash([]);
+    }
 
     // Trail.
     if (this.trail.length > 1) {

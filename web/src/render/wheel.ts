@@ -8,6 +8,17 @@
 import { ctx2d, fitCanvas } from './canvas';
 import { clamp } from '../lib/units';
 
+/** The widget's colours (the legend beside it shows the same). */
+export const WHEEL_COLORS = {
+  wheel: '#f0b429',
+  hand: '#58a6ff',
+  expert: '#2ecc71',
+  /** Guidance pulling left (positive torque, counter-clockwise). */
+  pullLeft: '#ff7b72',
+  /** Guidance pulling right (negative torque, clockwise). */
+  pullRight: '#d2a8ff',
+} as const;
+
 export interface WheelView {
   wheel_angle_rad: number;
   hand_angle_rad: number | null;
@@ -78,7 +89,7 @@ export class WheelRenderer {
     c.arc(0, 0, r * 0.22, 0, Math.PI * 2);
     c.fill();
     // Top-dead-centre mark.
-    c.strokeStyle = '#f0b429';
+    c.strokeStyle = WHEEL_COLORS.wheel;
     c.lineWidth = r * 0.16;
     c.beginPath();
     c.arc(0, 0, r, -Math.PI / 2 - 0.07, -Math.PI / 2 + 0.07);
@@ -88,7 +99,7 @@ export class WheelRenderer {
     // Hand: a dot on the rim where the driver's hand holds it.
     if (v.hand_angle_rad != null) {
       const a = -Math.PI / 2 - v.hand_angle_rad;
-      c.fillStyle = '#58a6ff';
+      c.fillStyle = WHEEL_COLORS.hand;
       c.strokeStyle = '#fff';
       c.lineWidth = 2;
       c.beginPath();
@@ -104,7 +115,7 @@ export class WheelRenderer {
       const start = -Math.PI / 2;
       const sweep = -u * (Math.PI * 0.75); // positive torque = left = CCW = decreasing canvas angle
       const end = start + sweep;
-      c.strokeStyle = u > 0 ? '#ff7b72' : '#d2a8ff';
+      c.strokeStyle = u > 0 ? WHEEL_COLORS.pullLeft : WHEEL_COLORS.pullRight;
       c.fillStyle = c.strokeStyle;
       c.lineWidth = 4 + 6 * Math.abs(u);
       c.lineCap = 'round';

@@ -7,7 +7,7 @@
 
 import { ApiError, errorText } from '../api/client';
 import { createProgram, deleteProgram, enrol, getProgram, listPrograms, programProgress, programSchema, unenrol } from '../api/programs';
-import type { GroupComparison, GroupScores, MeanCi, ProgramProgress, ProgramView, Step, StepKind, TestScores, TraineeProgress } from '../api/types';
+import type { GroupComparison, GroupScores, Estimate, ProgramProgress, ProgramView, Step, StepKind, TestScores, TraineeProgress } from '../api/types';
 import { isInstructor } from '../app';
 import { h, errorBox, formatDateTime, setChildren } from '../lib/dom';
 import { STARTER_PROGRAM, STEP_KINDS, guidanceLabel, meanCiText, programJson, runCount, speedLabel, stepText, testText } from '../lib/programs';
@@ -232,7 +232,7 @@ function dashboard(p: ProgramProgress, onChange: () => void, say: (el: HTMLEleme
   );
   // A server with no group yet (nobody has a test) sends none.
   const group: GroupComparison = p.group ?? {};
-  const bars = (f: (g: GroupScores) => MeanCi | null | undefined) => tests.map(([k, label]) => {
+  const bars = (f: (g: GroupScores) => Estimate | null | undefined) => tests.map(([k, label]) => {
     const g = group[k];
     return { label, ci: g ? f(g) ?? null : null };
   });

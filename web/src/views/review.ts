@@ -1,23 +1,28 @@
 //! The review of one session: the server's verdict with its fail reasons
-//! (also marked on the path), assistance and score; settings, metrics
-//! table, events, and uPlot charts of the path through the cone sets,
-//! steering (driver vs expert), speed, guidance torque and authority; a
-//! download link for the MCAP file.
+//! (also marked on the path), assistance and score; a replay (play, pause,
+//! scrub, in either view, a cursor on every chart); settings, metrics
+//! table, events, and uPlot charts of the path through the cone sets and
+//! the heading along the course (each with the expert's path from the
+//! server), steering (driver vs expert), speed, guidance torque (on a ± τ_max
+//! axis) and authority; a download link for the MCAP file.
 //! The path chart draws the geometry recorded with the session (in the
 //! trace, else `GET /api/sessions/{id}/geometry`); without one (a recording
 //! that lost its meta record) the rest of the review still shows.
 
 import { api, errorText, saveRecording } from '../api/client';
-import { getGeometry, getSession } from '../api/sessions';
-import type { Geometry, SessionInfo, SummaryRecord, Trace } from '../api/types';
+import { getExpertPath, getGeometry, getSession } from '../api/sessions';
+import type { ExpertPath, Geometry, SessionInfo, SummaryRecord, Trace } from '../api/types';
 import { h, errorBox, formatDateTime } from '../lib/dom';
-import { attempts, columns, eventLabel, timedEvents } from '../lib/trace';
+import { attempts, columns, eventLabel, eventTimeText, timedEvents, unwrappedDeg } from '../lib/trace';
 import { degFromRad, fmt, formatLapTime, kmhFromMps } from '../lib/units';
 import { assistanceRows, reasonLines, reasonPlace, scoreText, verdictOf, verdictWord } from '../lib/verdict';
-import { COLORS, pathChart, timeChart, type Chart, type PathMark } from '../plots/plots';
+import { COLORS, headingChart, pathChart, timeChart, type Chart, type ExpertTrace, type PathMark } from '../plots/plots';
+import { torqueAxisRange } from '../plots/scales';
 import type { Cleanup } from '../router';
 import { isInstructor } from '../app';
 import { verdictBadges } from './drive/summary';
+import { torqueMaxOf } from './drive/session';
+import { Replay } from './replay';
 
 export function loadTrace(id: string): Promise<Trace> {
   return api<Trace>(`/api/sessions/${encodeURIComponent(id)}/trace`);
@@ -68,6 +73,9 @@ export async function reviewPage(root: HTMLElement, params: Record<string, strin
   let info: SessionInfo;
   let trace: Trace;
   root.append(h('p', { class: 'muted' }, 'Loading the session…'));
+  // The expert's path on this course, for the path and heading charts and the replay's ghost
+  // (asked for at once, beside the trace; the review draws without it if it fails).
+  const expertP: Promise<ExpertPath | null> = getExpertPath(id).catch(() => null);
   try {
     [info, trace] = await Promise.all([getSession(id), loadTrace(id)]);
   } catch (e) {
@@ -76,6 +84,7 @@ export async function reviewPage(root: HTMLElement, params: Record<string, strin
   }
   // The recording's own geometry (it may have been a custom course).
   const geometry: Geometry | null = trace.geometry ?? (await getGeometry(id).catch(() => null));
+  const expertPath = trace.ticks.length > 0 && geometry ? await expertP : null;
   root.replaceChildren();
   const summary = info.summary ?? trace.summary ?? null;
   const cols = columns(trace.ticks);
@@ -100,18 +109,22 @@ export async function reviewPage(root: HTMLElement, params: Record<string, strin
     const el = h('div', { class: `plot ${cls}` }, h('h3', null, title));
     return el;
   };
-  const pathEl = panel('Path through the cone sets (cf. paper Figs. 9–10)', 'path');
+  const pathEl = panel(`Path through the cone sets (cf. paper Figs. 9–10)${expertPath ? `, with the path expert ${expertPath.expert} drives` : ''}`, 'path');
+  const headingEl = panel('Heading along the course (cf. Fig. 12)', 'heading');
   const steerEl = panel('Steering-wheel angle: driver vs expert (cf. Fig. 8)', 'steer');
   const speedEl = panel('Speed (cf. Fig. 11)', 'speed');
   const torqueEl = panel('Guidance torque and authority', 'torque');
   const metrics = h('table', { class: 'metrics' }, h('tbody', null, ...(summary ? metricRows(summary) : [['summary', 'not available yet']] as Array<[string, string]>).map(([k, v]) => h('tr', null, h('th', null, k), h('td', { class: 'num' }, v)))));
   const eventsTable = h('table', { class: 'events' },
     h('thead', null, h('tr', null, h('th', { class: 'num' }, 'time, s'), h('th', null, 'event'))),
-    h('tbody', null, ...events.filter((e) => e.event.kind !== 'set_entered' || events.length < 60).map((e) => h('tr', null, h('td', { class: 'num' }, e.t_s == null ? 'between ticks' : fmt(e.t_s, 2)), h('td', null, eventLabel(e.event))))),
+    h('tbody', null, ...events.filter((e) => e.event.kind !== 'set_entered' || events.length < 60).map((e) => h('tr', null, h('td', { class: 'num', title: e.until_s != null ? 'recorded between ticks: at one of the ticks in this span' : null }, eventTimeText(e)), h('td', null, eventLabel(e.event))))),
   );
+  const replaySlot = h('div');
   root.append(
+    replaySlot,
     pathEl,
-    h('div', { class: 'grid3', style: 'margin-top:1rem' }, steerEl, speedEl, torqueEl),
+    h('div', { class: 'grid2', style: 'margin-top:1rem' }, headingEl, steerEl),
+    h('div', { class: 'grid2', style: 'margin-top:1rem' }, speedEl, torqueEl),
     h('div', { class: 'grid2', style: 'margin-top:1rem' },
       h('div', { class: 'card' }, h('h3', null, 'Metrics'), metrics),
       h('div', { class: 'card' }, h('h3', null, `Events (${events.length})`), eventsTable),
@@ -121,8 +134,14 @@ export async function reviewPage(root: HTMLElement, params: Record<string, strin
   const charts: Chart[] = [];
   const runs = attempts(trace.ticks);
   const marks: PathMark[] = (verdict?.reasons ?? []).map((r, i) => ({ x_m: r.x_m, y_m: r.y_m, label: String(i + 1) }));
-  if (geometry) charts.push(pathChart(pathEl, geometry, cols, runs, hits, marks));
+  const expert: ExpertTrace | null = expertPath
+    ? { x_m: expertPath.points.map((p) => p.x_m), y_m: expertPath.points.map((p) => p.y_m), heading_deg: unwrappedDeg(expertPath.points.map((p) => p.heading_rad)) }
+    : null;
+  const path = geometry ? pathChart(pathEl, geometry, cols, runs, hits, marks, expert) : null;
+  if (path) charts.push(path);
   else pathEl.append(h('p', { class: 'muted' }, 'The server has no course geometry for this recording, so the path cannot be drawn.'));
+  pathEl.dataset.expert = String(expert != null);
+  charts.push(headingChart(headingEl, geometry, cols, runs, expert));
   charts.push(timeChart(steerEl, cols.t_s, [
     { label: 'driver (wheel), °', values: cols.wheel_deg, stroke: COLORS.driver },
     { label: 'expert, °', values: cols.expert_deg, stroke: COLORS.expert },
@@ -132,15 +151,26 @@ export async function reviewPage(root: HTMLElement, params: Record<string, strin
     { label: 'speed, km/h', values: cols.speed_kmh, stroke: COLORS.speed },
     { label: 'speed command, km/h', values: cols.speed_cmd_kmh, stroke: COLORS.cmd, dash: [4, 4] },
   ], events, 'km/h'));
+  const torqueRange = torqueAxisRange(cols.torque_nm, torqueMaxOf(info.settings));
   charts.push(timeChart(torqueEl, cols.t_s, [
     { label: 'guidance torque, N·m', values: cols.torque_nm, stroke: COLORS.torque },
     { label: 'authority', values: cols.authority, stroke: COLORS.authority, scale: 'y2' },
-  ], events, 'N·m', 'authority'));
+  ], events, 'N·m', 'authority', torqueRange));
   root.dataset.plots = String(charts.length);
+  let replay: Replay | null = null;
+  if (trace.ticks.length > 0) {
+    replay = new Replay({ ticks: trace.ticks, times: cols.t_s, events, runs, geometry, charts, pathChart: path });
+    if (expertPath) replay.setExpertPath(expertPath.points);
+    replaySlot.replaceWith(replay.el);
+  }
   if (summary?.score != null) root.dataset.score = String(summary.score);
   root.dataset.verdict = (summary && verdictWord(summary)) ?? 'none';
-  return () => charts.forEach((c) => c.dispose());
+  return () => {
+    replay?.dispose();
+    charts.forEach((c) => c.dispose());
+  };
 }
+
 
 /** The verdict at the top of the review: pass or fail, the reasons numbered as on the path, the assistance. */
 function verdictCard(s: SummaryRecord): HTMLElement {

@@ -5,10 +5,12 @@
 
 import { api, errorText } from '../api/client';
 import { listCourses } from '../api/courses';
-import type { BatchSummary, CourseName, CreateRunBody, DriverChoice, ExpertChoice, GuidanceChoice, RunInfo, RunStarted, TrialResult } from '../api/types';
+import type { BatchSummary, CourseName, CreateRunBody, DriverChoice, ExpertChoice, GuidanceChoice, ProgramView, RunInfo, RunStarted, TrialResult } from '../api/types';
 import { h, setChildren, errorBox } from '../lib/dom';
 import { fmt } from '../lib/units';
 import { go, type Cleanup } from '../router';
+import { isInstructor } from '../app';
+import { studyForm, studyResult } from './study';
 
 const POLL_MS = 700;
 
@@ -134,6 +136,7 @@ export async function runsPage(root: HTMLElement): Promise<Cleanup | void> {
   sync();
   const submit = h('button', { type: 'submit', class: 'primary' }, 'Launch run');
   const list = h('tbody');
+  const studyHolder = h('div');
   root.append(
     h('h1', null, 'Automated runs'),
     h('p', { class: 'muted' }, 'Trials run headless on the server, faster than real time; each trial is stored as a session you can review.'),
@@ -159,9 +162,16 @@ export async function runsPage(root: HTMLElement): Promise<Cleanup | void> {
       h('label', null, 'Expert', expert), h('label', null, 'Speed', speed), kmhLabel, h('label', null, 'Seed', seed), submit,
     ),
     msg,
+    studyHolder,
     h('h2', null, 'Runs'),
     h('table', { class: 'runs' }, h('thead', null, h('tr', null, ...['run', 'status', 'trials', ''].map((t) => h('th', null, t)))), list),
   );
+  try {
+    const programs = isInstructor() ? await api<ProgramView[]>('/api/programs') : [];
+    studyHolder.replaceChildren(studyForm(programs));
+  } catch (e) {
+    studyHolder.replaceChildren(errorBox(`Could not load the programs: ${errorText(e)}`));
+  }
   try {
     for (const c of await listCourses()) course.append(h('option', { value: c.name }, c.name));
   } catch (e) {
@@ -181,8 +191,10 @@ export async function runsPage(root: HTMLElement): Promise<Cleanup | void> {
   return () => clearInterval(timer);
 }
 
-function requested(run: RunInfo): string {
-  return String(run.request.trials);
+/** Trials asked for, or a study's simulated runs once known. */
+export function requested(run: RunInfo): string {
+  if ('trials' in run.request) return String(run.request.trials);
+  return run.study ? String(run.study.runs) : `study, ${run.request.learners} learners per group`;
 }
 
 export async function runPage(root: HTMLElement, params: Record<string, string>): Promise<Cleanup | void> {
@@ -203,7 +215,12 @@ export async function runPage(root: HTMLElement, params: Record<string, string>)
       progress.textContent = `${run.trials_done} trial${run.trials_done === 1 ? '' : 's'} done`;
       msg.replaceChildren();
       if (run.status === 'failed') msg.append(errorBox(`The run failed: ${run.error ?? 'no reason given'}`));
-      setChildren(body, summaryTable(run.summary) ? [h('h2', null, 'Summary'), summaryTable(run.summary)] : null, h('h2', null, 'Trials'), trialTable(run.trials));
+      if ('kind' in run.request) {
+        progress.textContent = `${run.trials_done} simulated run${run.trials_done === 1 ? '' : 's'} done`;
+        setChildren(body, run.study ? studyResult(run.study) : h('p', { class: 'muted' }, 'The study is running.'));
+      } else {
+        setChildren(body, summaryTable(run.summary) ? [h('h2', null, 'Summary'), summaryTable(run.summary)] : null, h('h2', null, 'Trials'), trialTable(run.trials));
+      }
       if (run.status === 'running' && !stopped) timer = setTimeout(() => void poll(), POLL_MS);
     } catch (e) {
       msg.replaceChildren(errorBox(`Could not load run ${id}: ${errorText(e)}`));

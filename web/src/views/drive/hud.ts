@@ -4,6 +4,7 @@
 import type { Mode, SessionSettings } from '../../api/types';
 import { h } from '../../lib/dom';
 import { degFromRad, fmt, formatLapTime, kmhFromMps } from '../../lib/units';
+import { WHEEL_COLORS } from '../../render/wheel';
 
 export class Hud {
   readonly el: HTMLElement;
@@ -76,13 +77,21 @@ export class WheelReadouts {
   }
 }
 
+/** The wheel widget's legend: each colour it draws with, both directions of the pull included. */
+export function wheelLegendEntries(): Array<{ label: string; color: string }> {
+  return [
+    { label: 'wheel', color: WHEEL_COLORS.wheel },
+    { label: 'hand', color: WHEEL_COLORS.hand },
+    { label: 'expert', color: WHEEL_COLORS.expert },
+    { label: 'pull left', color: WHEEL_COLORS.pullLeft },
+    { label: 'pull right', color: WHEEL_COLORS.pullRight },
+  ];
+}
+
 /** The wheel widget's colour legend. */
 export function wheelLegend(): HTMLElement {
   return h('p', { class: 'legend muted' },
-    h('i', { style: 'background:#f0b429' }), 'wheel ',
-    h('i', { style: 'background:#58a6ff' }), 'hand ',
-    h('i', { style: 'background:#2ecc71' }), 'expert ',
-    h('i', { style: 'background:#ff7b72' }), 'pull');
+    ...wheelLegendEntries().map((e) => h('span', { class: 'legend-item', 'data-color': e.color }, h('i', { style: `background:${e.color}` }), e.label, ' ')));
 }
 
 /** "trainee · fading": the session mode and, when there is guidance, its kind. */

@@ -1,22 +1,24 @@
-//! Driving a session: the followed top-down scene, the wheel widget, the
-//! HUD; keyboard, pointer and gamepad input sent at 30 Hz over the session's
+//! Driving a session: the course (the followed top-down scene or the
+//! driver's-eye view, switched with V), the wheel widget, the HUD; keyboard, pointer and gamepad input sent at 30 Hz over the session's
 //! WebSocket; rumble scaled to the guidance torque; start/pause/reset/finish
 //! and the end-of-run summary. The scene draws the session's served geometry
 //! (kept from the create response, else `GET /api/sessions/{id}/geometry`,
 //! and refreshed by the WebSocket's `meta` frame).
 
 import { errorText, sessionSocketUrl } from '../../api/client';
-import { getGeometry, getSession, sessionGone } from '../../api/sessions';
+import { getExpertPath, getGeometry, getSession, sessionGone } from '../../api/sessions';
 import type { ClientMsg, Event as RunEvent, Geometry, SessionInfo, SessionSettings, SummaryRecord, TickRecord } from '../../api/types';
 import { ReconnectingSocket, connLabel, type ConnState } from '../../api/ws';
 import { h, errorBox } from '../../lib/dom';
 import { rumbleFor } from '../../lib/haptics';
-import { DriverControls } from '../../lib/input';
-import { FrameInterpolator, type Pose } from '../../lib/interp';
-import { degFromRad, fmt } from '../../lib/units';
-import { SceneRenderer } from '../../render/scene';
+import { DriverControls, KEY_STEER_RATES_DEGPS } from '../../lib/input';
+import { VIEW_TOGGLE_KEY, loadKeyRate, saveKeyRate } from '../../lib/prefs';
+import { FrameInterpolator } from '../../lib/interp';
+import { poseOfTick } from '../../lib/replay';
+import { degFromRad, fmt, radFromDeg } from '../../lib/units';
 import { WheelRenderer } from '../../render/wheel';
 import type { Cleanup } from '../../router';
+import { CourseView } from '../course-view';
 import { gamepadPanel, connectedPads, setupFor } from './calibrate';
 import { Hud, WheelReadouts, modeLabel, wheelLegend } from './hud';
 import { summaryDialog } from './summary';
@@ -36,18 +38,8 @@ const INPUT_PERIOD_MS = 1000 / 30;
 /** Default torque limit (DESIGN.md) if the resolved guidance had no envelope. */
 const DEFAULT_TORQUE_MAX_NM = 3;
 
-export function poseOf(t: TickRecord): Pose {
-  return {
-    x_m: t.car.x_m,
-    y_m: t.car.y_m,
-    heading_rad: t.car.heading_rad,
-    wheel_angle_rad: t.wheel.angle_rad,
-    hand_angle_rad: t.input.hand_angle_rad ?? null,
-    expert_angle_rad: t.expert_angle_rad ?? null,
-    guidance_torque_nm: t.wheel.guidance_torque_nm,
-    speed_mps: t.car.speed_mps,
-  };
-}
+/** The pose to draw of a tick. */
+export const poseOf = poseOfTick;
 
 /** The guidance torque limit in force, N·m (for the wheel widget's scale and the rumble). */
 export function torqueMaxOf(settings: SessionSettings): number {
@@ -79,7 +71,6 @@ export async function sessionView(root: HTMLElement, id: string): Promise<Cleanu
   const torqueMax = torqueMaxOf(info.settings);
 
   // --- DOM
-  const sceneCanvas = h('canvas', { class: 'scene', 'aria-label': 'top-down view of the course and the car' });
   const wheelCanvas = h('canvas', { class: 'wheel-canvas', 'aria-label': 'steering wheel' });
   const hud = new Hud(modeLabel(info));
   const conn = h('span', { class: 'conn connecting', 'data-conn': 'connecting' }, 'connecting…');
@@ -93,6 +84,26 @@ export async function sessionView(root: HTMLElement, id: string): Promise<Cleanu
   const source = h('span', { class: 'badge', 'data-k': 'source' }, 'keyboard');
   const messages = h('div', { class: 'toast' });
   const read = new WheelReadouts(true);
+  const keyRate = h('select', { name: 'key_rate', title: 'how fast ← and → turn the wheel' },
+    ...KEY_STEER_RATES_DEGPS.map((v) => h('option', { value: String(v) }, `${v} °/s`)));
+  keyRate.value = String(loadKeyRate());
+  const sceneWrap = h('div', { class: 'scene-wrap' }, hud.el, hud.banner);
+  const view = new CourseView(sceneWrap, geometry);
+  const sceneCanvas = view.sceneCanvas;
+  // The expert's path as a ghost on the road of the driver's-eye view: asked for the first time it is wanted.
+  const ghost = h('input', { type: 'checkbox', name: 'ghost' });
+  const setGhost = async (on: boolean) => {
+    ghost.checked = on;
+    if (!on) return view.setGhost(null);
+    try {
+      const p = await getExpertPath(id);
+      if (ghost.checked) view.setGhost(p.points);
+    } catch (e) {
+      ghost.checked = false;
+      say(`No expert path: ${errorText(e)}`);
+    }
+  };
+  ghost.addEventListener('change', () => void setGhost(ghost.checked));
 
   const pad = gamepadPanel((p, s) => controls.useGamepad(p.index, s));
 
@@ -102,11 +113,14 @@ export async function sessionView(root: HTMLElement, id: string): Promise<Cleanu
       startBtn, pauseBtn, resetBtn, finishBtn,
       h('label', { style: 'flex-direction:row;align-items:center' }, handsOff, ' hands off (H)'),
       h('span', null, 'steering: ', source),
+      h('label', { style: 'flex-direction:row;align-items:center;gap:0.3rem', title: 'keys: ← → steer, the wheel holds where you leave it; C centres' }, 'keys ', keyRate),
+      view.toggleButton,
+      h('label', { style: 'flex-direction:row;align-items:center', title: "the path the expert d1 drives on this course at this session's speed, on the road" }, ghost, ' ghost (G)'),
       conn,
       h('a', { href: `#/live/${id}`, target: '_blank', class: 'muted' }, 'viewer link'),
     ),
     h('div', { class: 'drive-grid' },
-      h('div', { class: 'scene-wrap' }, sceneCanvas, hud.el, hud.banner),
+      sceneWrap,
       h('div', { class: 'side' },
         h('div', { class: 'card' }, wheelCanvas,
           wheelLegend(),
@@ -118,10 +132,15 @@ export async function sessionView(root: HTMLElement, id: string): Promise<Cleanu
     messages,
   );
 
-  const scene = new SceneRenderer(sceneCanvas, geometry);
   const wheel = new WheelRenderer(wheelCanvas);
   const interp = new FrameInterpolator();
   const controls = new DriverControls();
+  controls.keyRate_radps = radFromDeg(Number(keyRate.value));
+  keyRate.addEventListener('change', () => {
+    saveKeyRate(Number(keyRate.value));
+    controls.keyRate_radps = radFromDeg(Number(keyRate.value));
+    keyRate.blur(); // back to the keys
+  });
   let latest: TickRecord | null = null;
   let sessionState: string = info.state;
   let ended = false;
@@ -150,7 +169,7 @@ export async function sessionView(root: HTMLElement, id: string): Promise<Cleanu
 
   const onEvents = (events: RunEvent[]) => {
     for (const ev of events) {
-      if (ev.kind === 'cone_hit') scene.markHit(ev.cone);
+      if (ev.kind === 'cone_hit') view.markHit(ev.cone);
     }
   };
 
@@ -176,7 +195,7 @@ export async function sessionView(root: HTMLElement, id: string): Promise<Cleanu
     messages: {
       state: (msg) => {
         const t = msg.tick;
-        if (latest && t.time_s < latest.time_s) scene.reset(); // reset: time went back
+        if (latest && t.time_s < latest.time_s) view.reset(); // reset: time went back
         latest = t;
         interp.push(t.time_s, poseOf(t), performance.now());
         onEvents(t.events);
@@ -184,7 +203,7 @@ export async function sessionView(root: HTMLElement, id: string): Promise<Cleanu
         if (msg.session_state !== sessionState) setState(msg.session_state);
       },
       status: (msg) => setState(msg.session_state, msg.reason),
-      meta: (msg) => scene.setGeometry(msg.geometry),
+      meta: (msg) => view.setGeometry(msg.geometry),
       summary: (msg) => onSummary(msg.summary),
       error: (msg) => say(`Server: ${msg.message} (${msg.code})`),
     },
@@ -209,7 +228,7 @@ export async function sessionView(root: HTMLElement, id: string): Promise<Cleanu
     const msg: ClientMsg = { type: 'control', command };
     if (!sock.send(msg)) say('Not connected to the server: the command was not sent.');
     if (command === 'reset') {
-      scene.reset();
+      view.reset();
       interp.clear();
     }
   }
@@ -223,6 +242,14 @@ export async function sessionView(root: HTMLElement, id: string): Promise<Cleanu
       control(sessionState === 'running' ? 'pause' : 'start');
       return;
     }
+    if (e.code === VIEW_TOGGLE_KEY) {
+      view.toggle();
+      return;
+    }
+    if (e.code === 'KeyG') {
+      void setGhost(!ghost.checked);
+      return;
+    }
     if (e.code === 'KeyH') {
       handsOff.checked = !handsOff.checked;
       controls.setHandsOff(handsOff.checked);
@@ -230,7 +257,7 @@ export async function sessionView(root: HTMLElement, id: string): Promise<Cleanu
     }
     if (controls.keyDown(e.code)) {
       e.preventDefault();
-      if (handsOff.checked && (e.code === 'ArrowLeft' || e.code === 'ArrowRight' || e.code === 'KeyA' || e.code === 'KeyD')) handsOff.checked = false;
+      if (handsOff.checked && (e.code === 'ArrowLeft' || e.code === 'ArrowRight' || e.code === 'KeyA' || e.code === 'KeyD' || e.code === 'KeyC')) handsOff.checked = false;
     }
   };
   const onKeyUp = (e: KeyboardEvent) => controls.keyUp(e.code);
@@ -315,7 +342,7 @@ export async function sessionView(root: HTMLElement, id: string): Promise<Cleanu
       sceneCanvas.dataset.posesPerS = (fpsWindow.poses / s).toFixed(0);
       fpsWindow = { t0: now, frames: 0, poses: 0, lastX: fpsWindow.lastX };
     }
-    scene.draw(pose, latest?.car.road_wheel_angle_rad ?? 0);
+    view.draw(pose, latest?.car.road_wheel_angle_rad ?? 0);
     const hand = pose?.hand_angle_rad ?? null;
     const v = {
       wheel_angle_rad: pose?.wheel_angle_rad ?? 0,
@@ -337,6 +364,7 @@ export async function sessionView(root: HTMLElement, id: string): Promise<Cleanu
 
   return () => {
     cancelAnimationFrame(raf);
+    view.dispose();
     clearInterval(inputTimer);
     window.removeEventListener('keydown', onKeyDown);
     window.removeEventListener('keyup', onKeyUp);

@@ -88,7 +88,7 @@ export async function setupView(root: HTMLElement): Promise<() => void> {
       },
     },
     h('h1', null, 'Drive the course'),
-    h('p', { class: 'muted' }, 'Steer with the arrow keys or A/D, drag the wheel with the mouse or a finger, or use a gamepad or wheel. W/S or the triggers are throttle and brake. Space starts and pauses, H lets go of the wheel.'),
+    h('p', { class: 'muted' }, 'Steer with the arrow keys or A/D (the wheel stays where you leave it; C centres it), drag the wheel with the mouse or a finger, or use a gamepad or wheel. W/S or the triggers are throttle and brake. Space starts and pauses, H lets go of the wheel, V switches between the map and the driver\'s-eye view, G shows the expert\'s path on the road.'),
     h('div', { class: 'row' },
       h('label', null, 'Trainee', trainee),
       h('label', null, 'Course', courseSel),
