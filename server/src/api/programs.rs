@@ -71,8 +71,12 @@ pub struct EnrolmentPath {
 #[derive(Debug, Default, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct TraineeQuery {
-    /// The trainee (default: the caller; trainees may only name themselves).
-    #[schemars(length(min = 1, max = 64))]
+    /// The trainee (default: the caller; trainees may only name themselves):
+    /// 1 to 64 characters, no control characters.
+    #[schemars(
+        length(min = 1, max = 64),
+        regex(pattern = r"^[^\u0000-\u001f\u007f-\u009f]*$")
+    )]
     pub trainee: Option<String>,
 }
 

@@ -332,6 +332,14 @@ pub async fn list(
     caller: Caller,
     ApiQuery(q): ApiQuery<ListQuery>,
 ) -> ApiResult<Json<Vec<SessionView>>> {
+    if q.course
+        .as_deref()
+        .is_some_and(|c| c.is_empty() || c.chars().count() > 200)
+    {
+        return Err(ApiError::BadRequest(
+            "course: a course name has 1 to 200 characters".into(),
+        ));
+    }
     let filter = Filter {
         owner: (!caller.is_instructor()).then(|| caller.name.clone()),
         trainee: q.trainee,

@@ -6,6 +6,7 @@ mod dagger;
 mod dataset;
 mod eval_model;
 mod openapi;
+mod program;
 mod report;
 mod run;
 mod serve;
@@ -39,6 +40,9 @@ pub enum Command {
     EvalModel(eval_model::EvalArgs),
     /// Print the server's OpenAPI document (JSON) to stdout.
     Openapi,
+    /// Training programs: print the JSON Schema, check a file.
+    #[command(subcommand)]
+    Program(program::ProgramCmd),
     /// Automated trials faster than real time (autopilot, simulated trainee, demo).
     Run(run::RunArgs),
     /// The evaluation report: the paper's trials and figures, many trials, smoothness vs the experts, the simulated novice.
@@ -58,6 +62,7 @@ pub fn main() -> ExitCode {
         Command::Dagger(args) => dagger::run(args),
         Command::EvalModel(args) => eval_model::run(args),
         Command::Openapi => openapi::run(),
+        Command::Program(cmd) => program::run(cmd),
         Command::Run(args) => run::run(args),
         Command::Report(args) => report::run(args),
         Command::Serve(args) => serve::run(args),

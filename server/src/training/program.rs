@@ -69,9 +69,29 @@ impl StepKind {
     }
 }
 
-/// One block of runs.
+/// One block of runs. The rules across fields are in the schema too: no
+/// pedals; a test has no guidance (or `off`); `gap_hours` (> 0) on a
+/// retention test only, and there required.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
+#[schemars(extend(
+    "not" = { "required": ["speed"], "properties": { "speed": {
+        "type": "object", "required": ["kind"], "properties": { "kind": { "const": "pedals" } } } } },
+    "allOf" = [
+        {
+            "if": { "required": ["kind"], "properties": { "kind": { "enum": ["baseline", "post_test", "retention"] } } },
+            "then": { "properties": { "guidance": { "anyOf": [
+                { "type": "null" },
+                { "type": "object", "required": ["mode"], "properties": { "mode": { "const": "off" } } }
+            ] } } }
+        },
+        {
+            "if": { "required": ["kind"], "properties": { "kind": { "const": "retention" } } },
+            "then": { "required": ["gap_hours"], "properties": { "gap_hours": { "type": "number", "exclusiveMinimum": 0 } } },
+            "else": { "properties": { "gap_hours": { "type": "null" } } }
+        }
+    ]
+))]
 pub struct Step {
     /// What the step is for.
     pub kind: StepKind,

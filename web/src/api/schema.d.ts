@@ -398,7 +398,10 @@ export interface paths {
         get: {
             parameters: {
                 query?: {
-                    /** @description The trainee (default: the caller; trainees may only name themselves). */
+                    /**
+                     * @description The trainee (default: the caller; trainees may only name themselves):
+                     *     1 to 64 characters, no control characters.
+                     */
                     trainee?: string;
                 };
                 header?: never;
@@ -480,7 +483,10 @@ export interface paths {
         get: {
             parameters: {
                 query?: {
-                    /** @description The trainee (default: the caller; trainees may only name themselves). */
+                    /**
+                     * @description The trainee (default: the caller; trainees may only name themselves):
+                     *     1 to 64 characters, no control characters.
+                     */
                     trainee?: string;
                 };
                 header?: never;
@@ -2878,7 +2884,11 @@ export interface components {
              */
             y_m: number;
         };
-        /** @description One block of runs. */
+        /**
+         * @description One block of runs. The rules across fields are in the schema too: no
+         *     pedals; a test has no guidance (or `off`); `gap_hours` (> 0) on a
+         *     retention test only, and there required.
+         */
         Step: {
             /** @description Built-in course names, driven in turn (at least one). */
             courses: ("slalom" | "iso3888-1" | "iso3888-2")[];
@@ -2908,7 +2918,7 @@ export interface components {
              *     }
              */
             speed?: components["schemas"]["SpeedSpec"];
-        };
+        } & (unknown & unknown);
         /** @description What a step is for. */
         StepKind: "baseline" | "training" | "post_test" | "retention";
         /** @description One group's result for one step of the program. */
@@ -3152,7 +3162,10 @@ export interface components {
         };
         /** @description `?trainee=` of the routes that default to the caller. */
         TraineeQuery: {
-            /** @description The trainee (default: the caller; trainees may only name themselves). */
+            /**
+             * @description The trainee (default: the caller; trainees may only name themselves):
+             *     1 to 64 characters, no control characters.
+             */
             trainee?: string | null;
         };
         /** @description One trial's result: the CLI's per-trial metrics plus its session. */
