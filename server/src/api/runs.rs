@@ -7,8 +7,6 @@
 //! document is kept in the index.
 
 use std::collections::HashMap;
-use std::fs::File;
-use std::io::BufWriter;
 use std::num::NonZeroUsize;
 use std::sync::{Arc, Mutex};
 
@@ -25,25 +23,22 @@ use super::AppState;
 use super::auth::Caller;
 use super::error::{ApiError, ApiResult};
 use super::extract::{ApiJson, ApiPath};
-use super::index::{Index, IndexError, SessionRow};
-use super::quotas::{QuotaConfig, RUN_RETRY_S, TrialLedger};
+use super::quotas::{RUN_RETRY_S, TrialLedger};
 use super::sessions::{IdPath, blocking, now_ms, rfc3339};
-use super::settings::{CourseChoice, SessionSettings, check_name, expert_or_default};
+use super::settings::{CourseChoice, check_name};
 use super::studies::{self, CreateStudy, PreparedStudy};
-use crate::expert::cnn::CnnModel;
-use crate::recording::recorder::{RecordError, Recorder};
-use crate::recording::store::{SessionId, Store, StoreError};
-use crate::session::batch::{BatchSummary, Executor, Job, Next, Ran, StopRule, TickSink};
-use crate::session::machine::SessionState;
-use crate::session::messages::TickRecord;
+
+mod trials;
+use crate::recording::store::SessionId;
+use crate::session::batch::BatchSummary;
 use crate::session::metrics::TrialMetrics;
 use crate::session::spec::{
-    DriverChoice, ExpertChoice, GuidanceChoice, Mode, SessionSpec, SpecError, SpeedSpec, TrialPlan,
+    DriverChoice, ExpertChoice, GuidanceChoice, Mode, SpecError, SpeedSpec, TrialPlan,
 };
-use crate::sim::plant::PlantParams;
-use crate::sim::time::SimTime;
 use crate::training::study::StudyResult;
 use crate::wire;
+pub use trials::TrialError;
+use trials::{RunContext, drive, plan_for};
 
 /// Most trials in one run (the paper's protocol is 17).
 pub const MAX_RUN_TRIALS: usize = 200;
@@ -242,228 +237,12 @@ impl Runs {
     }
 }
 
-/// Why a trial of a run failed.
-#[derive(Debug, thiserror::Error)]
-pub enum TrialError {
-    /// The trial's spec was refused.
-    #[error("building the trial: {0}")]
-    Spec(#[from] SpecError),
-    /// Its recording failed.
-    #[error("recording: {0}")]
-    Record(#[from] RecordError),
-    /// The index failed.
-    #[error(transparent)]
-    Index(#[from] IndexError),
-    /// The store failed.
-    #[error(transparent)]
-    Store(#[from] StoreError),
-    /// A file failed.
-    #[error("{path}: {source}")]
-    Io {
-        /// The file.
-        path: std::path::PathBuf,
-        /// The error.
-        source: std::io::Error,
-    },
-    /// The server shut down before the trial started.
-    #[error("the server shut down")]
-    ShutDown,
-    /// The store's disk is below its floor.
-    #[error("{0}")]
-    Refused(ApiError),
-}
-
-/// The run's plan and the name its course is listed under.
-fn plan_for(req: &CreateRun, has_model: bool) -> ApiResult<(TrialPlan, String)> {
-    if !(1..=MAX_RUN_TRIALS).contains(&req.trials) {
-        return Err(ApiError::BadRequest(format!(
-            "trials must be 1 to {MAX_RUN_TRIALS}"
-        )));
-    }
-    let (course, course_name) = CourseChoice::resolve(req.course.as_ref())?;
-    let driver = match req.mode {
-        Mode::Autopilot => None,
-        Mode::Demo => Some(req.driver.unwrap_or(DriverChoice::D1).into()),
-        Mode::Trainee => Some(req.driver.unwrap_or(DriverChoice::Novice).into()),
-    };
-    let spec = SessionSpec {
-        mode: req.mode,
-        course,
-        expert: Some(expert_or_default(req.expert, has_model)),
-        driver,
-        guidance: req.guidance.unwrap_or_default().into(),
-        speed: req.speed.clone().unwrap_or_default(),
-        seed: 0,
-        plant: PlantParams::default(),
-        label: Default::default(),
-    };
-    spec.validate()
-        .map_err(|e| ApiError::BadRequest(e.to_string()))?;
-    let plan = TrialPlan {
-        spec,
-        seed: req.seed.unwrap_or(1),
-    };
-    Ok((plan, course_name))
-}
-
 /// What a run does.
 enum Work {
     /// Trials of a plan, their course listed under a name.
     Trials(Box<TrialPlan>, String),
     /// A study.
     Study(Box<PreparedStudy>),
-}
-
-/// What a run's trials share.
-struct RunContext {
-    plan: TrialPlan,
-    model: Option<Arc<CnnModel>>,
-    run_id: SessionId,
-    owner: String,
-    course: String,
-    store: Store,
-    index: Index,
-    runs: Arc<Runs>,
-    metrics: Arc<super::metrics::Metrics>,
-    quotas: QuotaConfig,
-}
-
-/// A trial's recording in progress.
-struct TrialRecording {
-    id: SessionId,
-    recorder: Recorder<BufWriter<File>>,
-}
-
-impl TickSink for TrialRecording {
-    type Error = RecordError;
-    fn tick(&mut self, tick: &TickRecord) -> Result<(), RecordError> {
-        self.recorder.tick(SimTime::from_ticks(tick.tick), tick)
-    }
-}
-
-impl RunContext {
-    fn open(&self, trial: usize) -> Result<Job<TrialRecording>, TrialError> {
-        if self.runs.closing.is_cancelled() {
-            return Err(TrialError::ShutDown);
-        }
-        self.quotas
-            .check_disk(self.store.dir())
-            .map_err(TrialError::Refused)?;
-        let spec = self.plan.trial(trial);
-        let session = spec.build(self.model.as_ref())?;
-        let id = SessionId::new();
-        let row = SessionRow {
-            id,
-            owner: self.owner.clone(),
-            trainee: self.owner.clone(),
-            mode: spec.mode,
-            course: self.course.clone(),
-            created_at_ms: now_ms(),
-            state: SessionState::Running,
-            settings: SessionSettings::of(&spec, self.course.clone(), Some(trial)),
-            summary: None,
-            run_id: Some(self.run_id),
-            recording_bytes: None,
-            program: None,
-        };
-        self.index.put(&row)?;
-        let partial = self.store.partial_path(id);
-        let file = File::create(&partial).map_err(|source| TrialError::Io {
-            path: partial.clone(),
-            source,
-        })?;
-        let mut recorder = Recorder::new(BufWriter::new(file))?;
-        recorder.meta(SimTime::default(), &session.meta())?;
-        Ok(Job {
-            session,
-            stop: StopRule::TRIAL,
-            sink: TrialRecording { id, recorder },
-        })
-    }
-
-    fn close(
-        &self,
-        trial: usize,
-        ran: Ran<TrialRecording>,
-    ) -> Result<Next<(), TrialRecording>, TrialError> {
-        let TrialRecording { id, recorder } = ran.sink;
-        let partial = self.store.partial_path(id);
-        let time = ran.session.run().state().time;
-        let writer = recorder.finish(time, &ran.summary)?;
-        writer.into_inner().map_err(|e| TrialError::Io {
-            path: partial.clone(),
-            source: e.into_error(),
-        })?;
-        let path = self.store.publish(&partial, id)?;
-        let bytes = std::fs::metadata(&path).map(|m| m.len()).ok();
-        self.index
-            .finish(id, SessionState::Finished, &ran.summary, bytes)?;
-        self.metrics.trials.inc();
-        let result = TrialResult {
-            trial,
-            seed: self.plan.trial_seed(trial),
-            session_id: id,
-            metrics: ran.metrics,
-        };
-        if let Some(view) = self.runs.active().get_mut(&self.run_id) {
-            view.trials.push(result);
-            view.trials.sort_by_key(|t| t.trial);
-            view.trials_done = view.trials.len();
-        }
-        Ok(Next::Done(()))
-    }
-}
-
-async fn drive(ctx: RunContext, trials: usize) {
-    let runs = Arc::clone(&ctx.runs);
-    let run_id = ctx.run_id;
-    let index = ctx.index.clone();
-    let threads = trials.clamp(1, runs.workers);
-    let permits = u32::try_from(threads).unwrap_or(1);
-    let outcome = match Arc::clone(&runs.pool).acquire_many_owned(permits).await {
-        Ok(permit) => {
-            let done = tokio::task::spawn_blocking(move || {
-                let _permit = permit;
-                let exec = Executor {
-                    threads: NonZeroUsize::new(threads).unwrap_or(NonZeroUsize::MIN),
-                    ..Executor::default()
-                };
-                exec.run(trials, &|i| ctx.open(i), &|i, ran| ctx.close(i, ran))
-            })
-            .await;
-            match done {
-                Ok(Ok(_)) => None,
-                Ok(Err(e)) => Some(e.to_string()),
-                Err(e) => {
-                    tracing::error!(run = %run_id, "run worker: {e}");
-                    Some("internal error".to_owned())
-                }
-            }
-        }
-        Err(_) => Some(TrialError::ShutDown.to_string()),
-    };
-    let view = runs.active().remove(&run_id);
-    if let Some(mut view) = view {
-        let metrics: Vec<TrialMetrics> = view.trials.iter().map(|t| t.metrics.clone()).collect();
-        view.summary = Some(BatchSummary::of(&metrics));
-        view.status = if outcome.is_some() {
-            RunStatus::Failed
-        } else {
-            RunStatus::Done
-        };
-        view.error = outcome;
-        tracing::info!(run = %run_id, trials = view.trials_done, status = ?view.status, "run ended");
-        let created = now_ms();
-        let stored = tokio::task::spawn_blocking(move || {
-            index.put_run(run_id, &view.owner.clone(), created, &view)
-        })
-        .await;
-        match stored {
-            Ok(Ok(())) => {}
-            Ok(Err(e)) => tracing::error!(run = %run_id, "storing the run's results: {e}"),
-            Err(e) => tracing::error!(run = %run_id, "storing the run's results: {e}"),
-        }
-    }
 }
 
 /// `POST /api/runs`.
