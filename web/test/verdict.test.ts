@@ -1,6 +1,6 @@
 import { describe, expect, it } from 'vitest';
 import type { FailReason, SummaryRecord } from '../src/api/types';
-import { MISSING, assistanceRows, isAssisted, percent, reasonLine, reasonLines, reasonPlace, scoreText, verdictTitle, verdictWord } from '../src/lib/verdict';
+import { MISSING, assistanceBrief, assistanceRows, isAssisted, percent, reasonLine, reasonLines, reasonPlace, scoreText, verdictTitle, verdictWord } from '../src/lib/verdict';
 
 const base: SummaryRecord = {
   completed: true, ticks: 600, duration_s: 20, cones_hit: 1, sets_entered: 1, off_road_ticks: 0,
@@ -46,6 +46,8 @@ describe('assistance', () => {
       ['guidance share of the steering work', '72 %'],
       ['assisted', 'yes'],
     ]);
+    expect(assistanceBrief(a)).toBe('12.3 s hands off · 72 % guidance');
+    expect(assistanceBrief(null)).toBe(MISSING);
     expect(isAssisted({ ...base, assistance: a })).toBe(true);
     expect(isAssisted({ ...base, assistance: { ...a, assisted: false } })).toBe(false);
   });

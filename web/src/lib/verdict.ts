@@ -75,6 +75,11 @@ export function assistanceRows(a: Assistance | null | undefined): Array<[string,
   ];
 }
 
+/** In a list cell: `16.9 s hands off · 100 % guidance`, or "—" without a measure. */
+export function assistanceBrief(a: Assistance | null | undefined): string {
+  return a ? `${fmt(a.hands_off_s, 1)} s hands off · ${percent(a.guidance_work_share)} guidance` : MISSING;
+}
+
 export function isAssisted(s: Judged | null | undefined): boolean {
   return s?.assistance?.assisted === true;
 }

@@ -11,7 +11,7 @@ import type { SessionInfo } from '../api/types';
 import { currentUser, isInstructor } from '../app';
 import { h, setChildren, errorBox, formatDateTime } from '../lib/dom';
 import { fmt, formatLapTime } from '../lib/units';
-import { MISSING, isAssisted, rmsErrorDeg, scoreText, verdictWord } from '../lib/verdict';
+import { MISSING, assistanceBrief, isAssisted, rmsErrorDeg, scoreText, verdictWord } from '../lib/verdict';
 import type { Cleanup } from '../router';
 
 const REFRESH_MS = 3000;
@@ -44,7 +44,8 @@ export function sessionRow(s: SessionInfo, onDelete: (s: SessionInfo) => void): 
     h('td', { class: 'num' }, sum ? String(sum.cones_hit) : '–'),
     h('td', { class: 'num' }, sum ? fmt(rmsErrorDeg(sum), 1) : '–'),
     h('td', { class: 'verdict-cell' }, verdict ? h('span', { class: `verdict small ${verdict}` }, verdict) : MISSING),
-    h('td', { class: 'assisted-cell' }, assisted === 'yes' ? h('span', { class: 'badge assisted' }, 'assisted') : assisted ?? MISSING),
+    h('td', { class: 'assisted-cell' }, assisted === 'yes' ? h('span', { class: 'badge assisted' }, 'assisted') : assisted ?? MISSING,
+      sum?.assistance ? h('div', { class: 'muted small assistance' }, assistanceBrief(sum.assistance)) : null),
     h('td', { class: 'num score-cell' }, sum ? scoreText(sum) : '–'),
     h('td', null,
       s.live && s.owner === currentUser()?.name ? [h('a', { href: `#/drive/${s.id}`, class: 'drive-link' }, 'drive'), ' '] : null,
