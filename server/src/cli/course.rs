@@ -10,7 +10,16 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+use crate::sim::course::generate::{CourseKind, generate};
 use crate::sim::course::{Course, course_schema};
+use crate::sim::seed::mix_seed;
+
+/// Index mixed into a generator seed, so a course's draws are not those of
+/// a trial with the same seed.
+const COURSE_SALT: u64 = 0xC0_5E;
 
 /// Subcommands of `drivecoach course`.
 #[derive(Debug, clap::Subcommand)]
@@ -21,6 +30,18 @@ pub enum CourseCmd {
     Check {
         /// The course file (JSON).
         file: PathBuf,
+    },
+    /// Write a course generated from a seed (ranges: `sim::course::generate`).
+    Generate {
+        /// Seed of the course's dimensions.
+        #[arg(long)]
+        seed: u64,
+        /// What kind of course.
+        #[arg(long, value_enum, default_value_t = CourseKind::Mixed)]
+        kind: CourseKind,
+        /// Write it here (default: stdout).
+        #[arg(long)]
+        out: Option<PathBuf>,
     },
 }
 
@@ -37,6 +58,23 @@ pub fn run_to(cmd: CourseCmd, out: &mut impl Write) -> anyhow::Result<()> {
             serde_json::to_writer_pretty(&mut *out, &course_schema())
                 .context("writing the course schema")?;
             writeln!(out).context("writing the course schema")?;
+        }
+        CourseCmd::Generate {
+            seed,
+            kind,
+            out: file,
+        } => {
+            let mut rng = ChaCha8Rng::seed_from_u64(mix_seed(seed, COURSE_SALT));
+            let course = generate(kind, seed, &mut rng);
+            course
+                .validate()
+                .context("the generated course is invalid (a bug: please report the seed)")?;
+            let json = serde_json::to_string_pretty(&course).context("writing the course")?;
+            match file {
+                Some(path) => std::fs::write(&path, json + "\n")
+                    .with_context(|| format!("{}: writing the course", path.display()))?,
+                None => writeln!(out, "{json}").context("writing the course")?,
+            }
         }
         CourseCmd::Check { file } => {
             let course = Course::load(&file)?;

@@ -553,6 +553,7 @@ impl Course {
 }
 
 mod error;
+pub mod generate;
 mod validate;
 
 use error::json_error;
