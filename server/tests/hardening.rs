@@ -83,7 +83,7 @@ async fn every_error_is_the_documented_json_body() {
             Some(json!({ "mode": "demo", "course": { "name": "x", "road": {} } })),
         )
         .await;
-    let message = a.body["error"]["message"].as_str().unwrap_or_default();
+    let message = a.message();
     assert!(
         message.contains("inline course: missing field `x_start_m`"),
         "{message}"
@@ -190,9 +190,7 @@ async fn live_sessions_per_trainee_quota() {
     assert!(refused.is_json_error());
     // Retry after the watchdog's grace: the time an unjoined session holds its place.
     assert_eq!(refused.header("retry-after"), Some("30"));
-    let message = refused.body["error"]["message"]
-        .as_str()
-        .unwrap_or_default();
+    let message = refused.message();
     assert!(message.contains("tom holds 2 live sessions"), "{message}");
     // Another trainee, and instructors, are not held back by tom.
     assert_eq!(create_session(&api, ANN).await.status, StatusCode::CREATED);

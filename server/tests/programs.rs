@@ -112,7 +112,7 @@ async fn instructors_define_and_enrol_trainees_see_their_own() {
         .answer("POST", "/api/programs", Some(INES), Some(bad))
         .await;
     assert_eq!(a.status, StatusCode::BAD_REQUEST);
-    let msg = a.body["error"]["message"].as_str().unwrap_or_default();
+    let msg = a.message();
     assert!(
         msg.contains("step 1 (baseline)") && msg.contains("no guidance"),
         "{msg}"
@@ -229,14 +229,7 @@ async fn the_next_step_is_driven_then_counted_and_compared() {
         )
         .await;
     assert_eq!(a.status, StatusCode::CONFLICT);
-    assert!(
-        a.body["error"]["message"]
-            .as_str()
-            .unwrap_or_default()
-            .contains("opens at"),
-        "{}",
-        a.body
-    );
+    assert!(a.message().contains("opens at"), "{}", a.body);
     // The dashboard.
     let (s, p) = api
         .call(
@@ -414,14 +407,7 @@ async fn a_study_runs_as_a_run_kind() {
         )
         .await;
     assert_eq!(a.status, StatusCode::BAD_REQUEST);
-    assert!(
-        a.body["error"]["message"]
-            .as_str()
-            .unwrap_or_default()
-            .contains("learners"),
-        "{}",
-        a.body
-    );
+    assert!(a.message().contains("learners"), "{}", a.body);
     let a = api
         .answer(
             "POST",
@@ -431,12 +417,5 @@ async fn a_study_runs_as_a_run_kind() {
         )
         .await;
     assert_eq!(a.status, StatusCode::BAD_REQUEST);
-    assert!(
-        a.body["error"]["message"]
-            .as_str()
-            .unwrap_or_default()
-            .contains("study:"),
-        "{}",
-        a.body
-    );
+    assert!(a.message().contains("study:"), "{}", a.body);
 }

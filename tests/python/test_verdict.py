@@ -16,6 +16,7 @@ import time
 
 from mcap.reader import make_reader
 from websockets.asyncio.client import connect
+from websockets.exceptions import ConnectionClosed
 
 from conftest import run
 from test_serve import TICK_HZ, TRAINEE, recv_json, server  # noqa: F401  (fixture)
@@ -67,7 +68,15 @@ async def drive(server, body, hand, seconds):
                 await ws.send(json.dumps({"type": "control", "command": "finish"}))
                 finish_sent = True
             angle = hand(car)
-            await ws.send(json.dumps({"type": "input", "hand_angle_rad": angle}))
+            try:
+                await ws.send(json.dumps({"type": "input", "hand_angle_rad": angle}))
+            except ConnectionClosed:
+                # The session ended (and closed) between two reads: its
+                # summary is among the frames still queued.
+                while True:
+                    msg = json.loads(await ws.recv())
+                    if msg["type"] == "summary":
+                        return sid, msg["summary"]
             k += 1
             end = t0 + k / TICK_HZ
             while (left := end - time.monotonic()) > 0:

@@ -23,6 +23,7 @@ use super::AppState;
 use super::auth::Caller;
 use super::error::{ApiError, ApiResult};
 use super::extract::{ApiJson, ApiPath};
+use super::index::Index;
 use super::quotas::{RUN_RETRY_S, TrialLedger};
 use super::sessions::{IdPath, blocking, now_ms, rfc3339};
 use super::settings::{CourseChoice, check_name};
@@ -243,6 +244,21 @@ enum Work {
     Trials(Box<TrialPlan>, String),
     /// A study.
     Study(Box<PreparedStudy>),
+}
+
+/// Store an ended run's status document in the index, where `GET
+/// /api/runs` finds it from then on. A failure is logged: the run is over
+/// either way.
+pub async fn store_finished(index: Index, view: RunView) {
+    let (run_id, created) = (view.id, now_ms());
+    let stored =
+        tokio::task::spawn_blocking(move || index.put_run(run_id, &view.owner, created, &view))
+            .await;
+    match stored {
+        Ok(Ok(())) => {}
+        Ok(Err(e)) => tracing::error!(run = %run_id, "storing the run's result: {e}"),
+        Err(e) => tracing::error!(run = %run_id, "storing the run's result: {e}"),
+    }
 }
 
 /// `POST /api/runs`.

@@ -14,8 +14,7 @@ use serde::{Deserialize, Serialize};
 
 use super::error::{ApiError, ApiResult};
 use super::index::Index;
-use super::runs::{RunStatus, Runs};
-use super::sessions::now_ms;
+use super::runs::{RunStatus, Runs, store_finished};
 use super::settings::expert_or_default;
 use crate::expert::cnn::CnnModel;
 use crate::recording::store::SessionId;
@@ -187,14 +186,5 @@ pub async fn drive(runs: Arc<Runs>, index: Index, run_id: SessionId, study: Prep
         }
     }
     tracing::info!(run = %run_id, status = ?view.status, "study ended");
-    let created = now_ms();
-    let stored = tokio::task::spawn_blocking(move || {
-        index.put_run(run_id, &view.owner.clone(), created, &view)
-    })
-    .await;
-    match stored {
-        Ok(Ok(())) => {}
-        Ok(Err(e)) => tracing::error!(run = %run_id, "storing the study's result: {e}"),
-        Err(e) => tracing::error!(run = %run_id, "storing the study's result: {e}"),
-    }
+    store_finished(index, view).await;
 }

@@ -14,8 +14,9 @@ use super::recorder::{SUMMARY_SCHEMA_NAME, recording_options, schema_bytes};
 use crate::session::batch::with_metrics;
 use crate::session::messages::{Event, MetaRecord, SummaryRecord, TickRecord, topics};
 use crate::session::metrics::trial_metrics;
+use crate::session::run::footprint_at;
 use crate::session::verdict::Judge;
-use crate::sim::collision::{Footprint, off_road};
+use crate::sim::collision::off_road;
 use crate::sim::course::Course;
 use crate::sim::plant::PlantParams;
 use crate::sim::time::SimTime;
@@ -225,19 +226,10 @@ pub fn summary_of(all: &[TickRecord], meta: Option<&MetaRecord>) -> SummaryRecor
     let events = || ticks.iter().flat_map(|t| &t.events);
     let completed = events().any(|e| matches!(e, Event::Finished));
     let off_road_ticks = meta.map_or(0, |m| {
-        let v = &m.plant.vehicle;
-        let ahead = v.footprint_centre_ahead_m();
         ticks
             .iter()
             .filter(|t| {
-                let (s, c) = t.car.heading_rad.sin_cos();
-                let fp = Footprint {
-                    x_m: t.car.x_m + ahead * c,
-                    y_m: t.car.y_m + ahead * s,
-                    heading_rad: t.car.heading_rad,
-                    length_m: v.length_m,
-                    width_m: v.width_m,
-                };
+                let fp = footprint_at(&m.plant, t.car.x_m, t.car.y_m, t.car.heading_rad);
                 off_road(&m.course.road, &fp)
             })
             .count() as u64
@@ -245,18 +237,25 @@ pub fn summary_of(all: &[TickRecord], meta: Option<&MetaRecord>) -> SummaryRecor
     // Counts and peaks that the trial metrics already hold in the
     // summary's units come from them; speeds and the wheel angle are kept
     // in SI here (the metrics hold km/h and degrees).
-    let slalom = Course::default_slalom().ok();
-    let default_plant = PlantParams::default();
-    let judge = match (meta, &slalom) {
-        (Some(m), _) => Judge {
+    // Without the recording's course the metrics are scored on the default
+    // slalom and the verdict left out (below); loaded only then.
+    let fallback;
+    let judge = match meta {
+        Some(m) => Judge {
             course: &m.course,
             plant: &m.plant,
         },
-        (None, Some(c)) => Judge {
-            course: c,
-            plant: &default_plant,
-        },
-        (None, None) => unreachable!("the embedded slalom loads"),
+        None => {
+            fallback = (
+                Course::default_slalom()
+                    .unwrap_or_else(|e| unreachable!("the embedded slalom loads: {e}")),
+                PlantParams::default(),
+            );
+            Judge {
+                course: &fallback.0,
+                plant: &fallback.1,
+            }
+        }
     };
     let scored = trial_metrics(ticks, &judge);
     let speeds = ticks.iter().map(|t| t.car.speed_mps);

@@ -51,13 +51,19 @@ pub struct Run {
 
 /// The car's footprint for collision checks.
 pub fn footprint(params: &PlantParams, car: &VehicleState) -> Footprint {
+    footprint_at(params, car.x_m, car.y_m, car.heading_rad)
+}
+
+/// The footprint of the car with its centre of gravity at (`x_m`, `y_m`)
+/// and this heading (a recorded pose).
+pub fn footprint_at(params: &PlantParams, x_m: f64, y_m: f64, heading_rad: f64) -> Footprint {
     let v = &params.vehicle;
     let ahead = v.footprint_centre_ahead_m();
-    let (s, c) = car.heading_rad.sin_cos();
+    let (s, c) = heading_rad.sin_cos();
     Footprint {
-        x_m: car.x_m + ahead * c,
-        y_m: car.y_m + ahead * s,
-        heading_rad: car.heading_rad,
+        x_m: x_m + ahead * c,
+        y_m: y_m + ahead * s,
+        heading_rad,
         length_m: v.length_m,
         width_m: v.width_m,
     }

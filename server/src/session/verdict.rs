@@ -42,6 +42,7 @@ use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
 use super::messages::{Event, TickRecord};
+use super::run::footprint_at;
 use crate::sim::collision::{Footprint, off_road};
 use crate::sim::course::Course;
 use crate::sim::plant::PlantParams;
@@ -146,16 +147,7 @@ fn wrap(a: f64) -> f64 {
 
 impl Judge<'_> {
     fn footprint(&self, t: &TickRecord) -> Footprint {
-        let v = &self.plant.vehicle;
-        let ahead = v.footprint_centre_ahead_m();
-        let (s, c) = t.car.heading_rad.sin_cos();
-        Footprint {
-            x_m: t.car.x_m + ahead * c,
-            y_m: t.car.y_m + ahead * s,
-            heading_rad: t.car.heading_rad,
-            length_m: v.length_m,
-            width_m: v.width_m,
-        }
+        footprint_at(self.plant, t.car.x_m, t.car.y_m, t.car.heading_rad)
     }
 
     /// The verdict on a run's ticks (one run: from tick 0 to its end).

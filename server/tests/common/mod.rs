@@ -67,6 +67,11 @@ impl Answer {
         self.body["error"]["code"].as_str()
     }
 
+    /// The message of a JSON error body ("" if there is none).
+    pub fn message(&self) -> &str {
+        self.body["error"]["message"].as_str().unwrap_or_default()
+    }
+
     /// A header's value as text.
     pub fn header(&self, name: &str) -> Option<&str> {
         self.headers.get(name).and_then(|v| v.to_str().ok())

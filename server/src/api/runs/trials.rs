@@ -7,7 +7,7 @@ use std::io::BufWriter;
 use std::num::NonZeroUsize;
 use std::sync::Arc;
 
-use super::{CreateRun, MAX_RUN_TRIALS, RunStatus, Runs, TrialResult};
+use super::{CreateRun, MAX_RUN_TRIALS, RunStatus, Runs, TrialResult, store_finished};
 use crate::api::error::{ApiError, ApiResult};
 use crate::api::index::{Index, IndexError, SessionRow};
 use crate::api::quotas::QuotaConfig;
@@ -227,15 +227,6 @@ pub(super) async fn drive(ctx: RunContext, trials: usize) {
         };
         view.error = outcome;
         tracing::info!(run = %run_id, trials = view.trials_done, status = ?view.status, "run ended");
-        let created = now_ms();
-        let stored = tokio::task::spawn_blocking(move || {
-            index.put_run(run_id, &view.owner.clone(), created, &view)
-        })
-        .await;
-        match stored {
-            Ok(Ok(())) => {}
-            Ok(Err(e)) => tracing::error!(run = %run_id, "storing the run's results: {e}"),
-            Err(e) => tracing::error!(run = %run_id, "storing the run's results: {e}"),
-        }
+        store_finished(index, view).await;
     }
 }
