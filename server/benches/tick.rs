@@ -28,6 +28,7 @@ fn tick(c: &mut Criterion) {
                 longitudinal: Longitudinal::Speed {
                     target_mps: 50.0 / 3.6,
                 },
+                measured_wheel_rad: None,
             };
             let features = run.observe();
             let events = run.advance(&controls, |_, _| 0.0);

@@ -25,6 +25,7 @@ fn row(owner: &str, mode: Mode, at: i64) -> SessionRow {
             speed: SpeedSpec::default(),
             seed: 3,
             trial: None,
+            wheel: Default::default(),
         },
         summary: None,
         run_id: None,

@@ -48,6 +48,7 @@ fn rig(initial_speed_mps: f64) -> Rig {
         driver: None,
         seed: Some(7),
         program: None,
+        wheel: None,
     };
     let parsed = req
         .parse("tess", false)
@@ -64,7 +65,7 @@ fn rig(initial_speed_mps: f64) -> Rig {
     let machine = LiveMachine::new(session, WatchdogConfig::default(), Duration::ZERO);
     let geometry =
         drivecoach::session::messages::Geometry::of(&parsed.spec.course, &parsed.spec.plant);
-    let (live, channels) = LiveSession::new(id, "tess".into(), geometry);
+    let (live, channels) = LiveSession::new(id, "tess".into(), geometry, parsed.spec.wheel);
     let origin = Instant::now();
     let shell = Shell::new(
         id,

@@ -53,6 +53,7 @@ fn finished(
             speed: SpeedSpec::Constant { kmh: 50.0 },
             seed: 1,
             trial: None,
+            wheel: Default::default(),
         },
         summary: Some(SummaryRecord {
             completed: true,

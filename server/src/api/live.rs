@@ -17,11 +17,13 @@ use tokio::time::Instant;
 use super::index::Index;
 use super::metrics::Metrics;
 use super::protocol::ServerMsg;
+use crate::guidance::GuidanceStream;
 use crate::recording::store::SessionId;
 use crate::recording::writer::RecordingWriter;
 use crate::session::machine::{Command, LiveMachine, Output, SessionState};
 use crate::session::messages::{Geometry, SummaryRecord};
 use crate::sim::time::TICK_DT_S;
+use crate::sim::wheel::WheelSource;
 
 /// Something the loop tells connected clients, encoded once (status
 /// changes in order; these are never skipped, unlike state frames).
@@ -75,6 +77,8 @@ pub struct LiveSession {
     pub owner: String,
     /// What clients draw (sent on connect).
     pub geometry: Arc<Geometry>,
+    /// The simulated wheel or a physical one: which angle the driver sends.
+    pub wheel: WheelSource,
     cmd: mpsc::Sender<Command>,
     snapshot: watch::Receiver<Snapshot>,
     notices: broadcast::Sender<Notice>,
@@ -91,7 +95,12 @@ pub struct LoopChannels {
 
 impl LiveSession {
     /// A handle and the channels of its loop.
-    pub fn new(id: SessionId, owner: String, geometry: Geometry) -> (Arc<Self>, LoopChannels) {
+    pub fn new(
+        id: SessionId,
+        owner: String,
+        geometry: Geometry,
+        wheel: WheelSource,
+    ) -> (Arc<Self>, LoopChannels) {
         let (cmd_tx, cmd_rx) = mpsc::channel(COMMAND_QUEUE);
         let (snap_tx, snap_rx) = watch::channel(Snapshot {
             state: SessionState::Created,
@@ -103,6 +112,7 @@ impl LiveSession {
             id,
             owner,
             geometry: Arc::new(geometry),
+            wheel,
             cmd: cmd_tx,
             snapshot: snap_rx,
             notices: notice_tx.clone(),
@@ -267,6 +277,7 @@ impl Shell {
                     state,
                     lap_time_s,
                     cones_hit,
+                    guidance,
                 } => {
                     self.metrics.ticks.inc();
                     let hits = self.machine.session().guidance().stats().limit_hits;
@@ -276,7 +287,13 @@ impl Shell {
                     self.limit_hits_seen = hits;
                     match serde_json::to_string(&*record) {
                         Ok(json) => {
-                            frame = Some(state_frame(state, lap_time_s, cones_hit, &json));
+                            frame = Some(state_frame(
+                                state,
+                                lap_time_s,
+                                cones_hit,
+                                &json,
+                                guidance.as_ref(),
+                            ));
                             if let Some(w) = self.writer.as_mut() {
                                 w.tick(time, *record, json);
                             }
@@ -392,8 +409,15 @@ impl Ending {
     }
 }
 
-/// The state frame around a tick's JSON (the tick is not encoded again).
-fn state_frame(state: SessionState, lap_time_s: f64, cones_hit: u32, tick_json: &str) -> Utf8Bytes {
+/// The state frame around a tick's JSON (the tick is not encoded again),
+/// with a physical wheel's guidance stream when there is one.
+fn state_frame(
+    state: SessionState,
+    lap_time_s: f64,
+    cones_hit: u32,
+    tick_json: &str,
+    guidance: Option<&GuidanceStream>,
+) -> Utf8Bytes {
     let lap =
         serde_json::Number::from_f64(lap_time_s).map_or_else(|| "0".to_owned(), |n| n.to_string());
     let mut frame = String::with_capacity(tick_json.len() + 96);
@@ -405,6 +429,15 @@ fn state_frame(state: SessionState, lap_time_s: f64, cones_hit: u32, tick_json: 
     frame.push_str(&cones_hit.to_string());
     frame.push_str(r#","tick":"#);
     frame.push_str(tick_json);
+    if let Some(stream) = guidance {
+        match serde_json::to_string(stream) {
+            Ok(json) => {
+                frame.push_str(r#","guidance":"#);
+                frame.push_str(&json);
+            }
+            Err(e) => tracing::error!("encoding a guidance stream: {e}"),
+        }
+    }
     frame.push('}');
     frame.into()
 }
@@ -444,7 +477,7 @@ mod tests {
         let mut session = spec.build(None).unwrap_or_else(|e| panic!("{e}"));
         let tick: TickRecord = session.step();
         let json = serde_json::to_string(&tick).unwrap_or_default();
-        let frame = state_frame(SessionState::Running, 1.25, 2, &json);
+        let frame = state_frame(SessionState::Running, 1.25, 2, &json, None);
         let parsed: ServerMsg = serde_json::from_str(&frame).unwrap_or_else(|e| panic!("{e}"));
         assert_eq!(
             parsed,
@@ -452,8 +485,25 @@ mod tests {
                 session_state: SessionState::Running,
                 lap_time_s: 1.25,
                 cones_hit: 2,
-                tick,
+                tick: tick.clone(),
+                guidance: None,
             }
         );
+        let stream = crate::guidance::GuidanceStream {
+            tick: 4,
+            target_rad: 0.5,
+            authority: 1.0,
+            stiffness_nm_per_rad: 40.0,
+            damping_nms_per_rad: 2.2,
+            feedforward: 1.0,
+            align_torque_nm: 0.1,
+            torque_max_nm: 3.0,
+            slew_nm_per_s: 60.0,
+            bandwidth_radps: 20.0,
+            stale_after_s: 0.05,
+        };
+        let frame = state_frame(SessionState::Running, 1.25, 2, &json, Some(&stream));
+        let parsed: ServerMsg = serde_json::from_str(&frame).unwrap_or_else(|e| panic!("{e}"));
+        assert!(matches!(parsed, ServerMsg::State { guidance: Some(g), .. } if g == stream));
     }
 }

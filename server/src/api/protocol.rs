@@ -5,10 +5,12 @@
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
+use crate::guidance::GuidanceStream;
 use crate::session::live::DriverInput;
 pub use crate::session::live::MAX_HAND_ANGLE_RAD;
 pub use crate::session::machine::{ControlCommand, SessionState};
 use crate::session::messages::{Geometry, SummaryRecord, TickRecord};
+use crate::sim::wheel::WheelSource;
 
 /// Largest client frame the protocol accepts, bytes. An input message is
 /// under 100 bytes; 4 KiB leaves room for any sane client and keeps a
@@ -44,6 +46,11 @@ pub enum ClientMsg {
         /// Normalised steering axis in [−1, 1] (±`STEER_AXIS_RANGE_RAD`).
         #[serde(default)]
         steer_axis: Option<f64>,
+        /// A physical wheel's measured angle, rad, positive = left: only in a
+        /// session created with `wheel: physical`, and only there (instead
+        /// of `hand_angle_rad` and `steer_axis`).
+        #[serde(default)]
+        wheel_angle_rad: Option<f64>,
         /// Throttle in [0, 1].
         #[serde(default)]
         throttle: f64,
@@ -72,6 +79,10 @@ pub enum ServerMsg {
         cones_hit: u32,
         /// The tick record (as recorded).
         tick: TickRecord,
+        /// With a physical wheel: what the guidance law beside it needs
+        /// (absent otherwise, and while guidance is not engaged).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        guidance: Option<GuidanceStream>,
     },
     /// The lifecycle state changed (or, on connect, what it is).
     Status {
@@ -138,8 +149,8 @@ pub enum Incoming {
     Control(ControlCommand),
 }
 
-/// Parse and check one text frame.
-pub fn parse_client(text: &str) -> Result<Incoming, Refusal> {
+/// Parse and check one text frame for a session whose wheel is `wheel`.
+pub fn parse_client(text: &str, wheel: WheelSource) -> Result<Incoming, Refusal> {
     if text.len() > MAX_WS_MESSAGE_BYTES {
         return Err(refuse(
             "too_large",
@@ -156,9 +167,30 @@ pub fn parse_client(text: &str) -> Result<Incoming, Refusal> {
         ClientMsg::Input {
             hand_angle_rad,
             steer_axis,
+            wheel_angle_rad,
             throttle,
             brake,
         } => {
+            if wheel == WheelSource::Physical {
+                if hand_angle_rad.is_some() || steer_axis.is_some() {
+                    return Err(refuse(
+                        "bad_value",
+                        "this session has a physical wheel: send its angle as wheel_angle_rad, not hand_angle_rad or steer_axis",
+                    ));
+                }
+                return match wheel_angle_rad {
+                    Some(a) => DriverInput::measured(a, throttle, brake),
+                    None => DriverInput::new(None, throttle, brake),
+                }
+                .map(Incoming::Input)
+                .map_err(|e| refuse("bad_value", e.to_string()));
+            }
+            if wheel_angle_rad.is_some() {
+                return Err(refuse(
+                    "bad_value",
+                    "wheel_angle_rad is for a session created with wheel: physical; this one simulates the wheel (send hand_angle_rad or steer_axis)",
+                ));
+            }
             let hand = match (hand_angle_rad, steer_axis) {
                 (Some(_), Some(_)) => {
                     return Err(refuse(
@@ -190,29 +222,45 @@ mod tests {
 
     #[test]
     fn good_frames_parse() {
-        let i = parse_client(r#"{"type":"input","hand_angle_rad":0.1,"throttle":0.3,"brake":0}"#);
+        let i = parse_client(
+            r#"{"type":"input","hand_angle_rad":0.1,"throttle":0.3,"brake":0}"#,
+            WheelSource::Simulated,
+        );
         assert_eq!(
             i,
             DriverInput::new(Some(0.1), 0.3, 0.0)
                 .map(Incoming::Input)
                 .map_err(|_| refuse("", ""))
         );
-        let Ok(Incoming::Input(a)) = parse_client(r#"{"type":"input","steer_axis":-0.5}"#) else {
+        let Ok(Incoming::Input(a)) = parse_client(
+            r#"{"type":"input","steer_axis":-0.5}"#,
+            WheelSource::Simulated,
+        ) else {
             panic!("steer_axis frame refused");
         };
         assert_eq!(a.hand_angle_rad(), Some(-0.5 * STEER_AXIS_RANGE_RAD));
         assert!((STEER_AXIS_RANGE_RAD - std::f64::consts::PI).abs() < 1e-12);
         assert_eq!(
-            parse_client(r#"{"type":"control","command":"finish"}"#),
+            parse_client(
+                r#"{"type":"control","command":"finish"}"#,
+                WheelSource::Simulated
+            ),
             Ok(Incoming::Control(ControlCommand::Finish))
         );
-        let hands_off = parse_client(r#"{"type":"input","hand_angle_rad":null}"#);
+        let hands_off = parse_client(
+            r#"{"type":"input","hand_angle_rad":null}"#,
+            WheelSource::Simulated,
+        );
         assert_eq!(hands_off, Ok(Incoming::Input(DriverInput::RELEASED)));
     }
 
     #[test]
     fn bad_frames_are_refused_with_a_code() {
-        let code = |t: &str| parse_client(t).err().map(|r| r.code);
+        let code = |t: &str| {
+            parse_client(t, WheelSource::Simulated)
+                .err()
+                .map(|r| r.code)
+        };
         assert_eq!(code("{"), Some("bad_message"));
         assert_eq!(code(r#"{"type":"warp","speed":9}"#), Some("bad_message"));
         assert_eq!(
@@ -249,5 +297,33 @@ mod tests {
             "x".repeat(MAX_WS_MESSAGE_BYTES)
         );
         assert_eq!(code(&big), Some("too_large"));
+    }
+
+    /// A physical wheel's session takes `wheel_angle_rad` and nothing else
+    /// steers it; a simulated one refuses `wheel_angle_rad`, naming why.
+    #[test]
+    fn the_wheel_decides_which_angle_is_accepted() {
+        let physical = |t: &str| parse_client(t, WheelSource::Physical);
+        let Ok(Incoming::Input(i)) =
+            physical(r#"{"type":"input","wheel_angle_rad":-1.5,"throttle":0.2}"#)
+        else {
+            panic!("a physical wheel's angle was refused");
+        };
+        assert_eq!(i.wheel_angle_rad(), Some(-1.5));
+        assert_eq!(i.hand_angle_rad(), None);
+        let refused = physical(r#"{"type":"input","hand_angle_rad":0.1}"#).err();
+        assert!(
+            refused.is_some_and(|r| r.code == "bad_value" && r.message.contains("wheel_angle_rad"))
+        );
+        let refused = physical(r#"{"type":"input","wheel_angle_rad":1e9}"#).err();
+        assert!(refused.is_some_and(|r| r.message.contains("wheel_angle_rad must be finite")));
+        let refused = parse_client(
+            r#"{"type":"input","wheel_angle_rad":0.1}"#,
+            WheelSource::Simulated,
+        )
+        .err();
+        assert!(
+            refused.is_some_and(|r| r.code == "bad_value" && r.message.contains("wheel: physical"))
+        );
     }
 }

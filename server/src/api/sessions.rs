@@ -266,7 +266,8 @@ pub async fn create(
     })
     .await?;
     let geometry = Geometry::of(&parsed.spec.course, &parsed.spec.plant);
-    let (live, channels) = LiveSession::new(id, caller.name.clone(), geometry.clone());
+    let (live, channels) =
+        LiveSession::new(id, caller.name.clone(), geometry.clone(), parsed.spec.wheel);
     let machine = LiveMachine::new(session, state.config.watchdog, std::time::Duration::ZERO);
     admission.start(
         Arc::clone(&live),

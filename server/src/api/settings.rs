@@ -17,6 +17,7 @@ use crate::session::spec::{
 };
 use crate::sim::course::{BUILTIN_COURSES, Course};
 use crate::sim::plant::PlantParams;
+use crate::sim::wheel::WheelSource;
 
 /// A course: a built-in name or an inline course object.
 #[derive(Debug, Clone, Serialize, JsonSchema)]
@@ -139,6 +140,11 @@ pub struct CreateSession {
         extend("format" = "uuid")
     )]
     pub program: Option<String>,
+    /// `physical`: the trainee holds a force-feedback wheel (WebHID) whose
+    /// measured angle is the wheel's angle, and sends `wheel_angle_rad`
+    /// (default `simulated`).
+    #[serde(default)]
+    pub wheel: Option<WheelSource>,
 }
 
 /// The settings in force, as stored with a session and shown by the API.
@@ -161,6 +167,9 @@ pub struct SessionSettings {
     /// Index of the trial in its automated run.
     #[serde(default)]
     pub trial: Option<usize>,
+    /// The simulated wheel or a physical one.
+    #[serde(default)]
+    pub wheel: WheelSource,
 }
 
 impl SessionSettings {
@@ -175,6 +184,7 @@ impl SessionSettings {
             speed: spec.speed.clone(),
             seed: spec.seed,
             trial,
+            wheel: spec.wheel,
         }
     }
 }
@@ -199,6 +209,7 @@ impl SessionSettings {
             speed: SpeedSpec::default(),
             seed: meta.map_or(0, |m| m.seed),
             trial: None,
+            wheel: serde_json::from_value(param("wheel")).unwrap_or_default(),
         }
     }
 }
@@ -269,6 +280,7 @@ impl CreateSession {
             seed,
             plant: PlantParams::default(),
             label: Default::default(),
+            wheel: self.wheel.unwrap_or_default(),
         };
         // The spec is checked when it is built (`SessionSpec::build`).
         Ok(Parsed {

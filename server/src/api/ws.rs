@@ -378,7 +378,7 @@ pub async fn serve_connection<Tx, Rx, E>(
 const LINGER_AFTER_FAULT: Duration = Duration::from_millis(300);
 
 async fn handle_text(live: &LiveSession, role: ConnRole, text: &str) -> Option<Utf8Bytes> {
-    let parsed = match parse_client(text) {
+    let parsed = match parse_client(text, live.wheel) {
         Ok(p) => p,
         Err(r) => return Some(encode(&ServerMsg::error(r.code, r.message))),
     };

@@ -135,6 +135,7 @@ pub fn plan_of(args: &RunArgs, course: Course) -> anyhow::Result<TrialPlan> {
         seed: 0,
         plant: PlantParams::default(),
         label: Default::default(),
+        wheel: Default::default(),
     };
     spec.validate()
         .with_context(|| format!("--mode {}", args.mode.name()))?;

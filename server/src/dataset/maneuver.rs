@@ -87,6 +87,7 @@ pub fn maneuver_spec(
         seed,
         plant: plant.clone(),
         label: Label::Driver { label },
+        wheel: Default::default(),
     };
     (spec, varied)
 }
@@ -230,6 +231,7 @@ mod tests {
             seed: 0,
             plant: PlantParams::default(),
             label: Label::Driver { label },
+            wheel: Default::default(),
         };
         let open = |_: usize| -> Result<Job<()>, StopReason> {
             Ok(Job {

@@ -130,19 +130,27 @@ impl Envelope {
                 (0.0, self.slew_step_nm())
             }
         };
-        let change = goal - self.last_nm;
-        // Within rounding of one step, land on the goal exactly, so a ramp
-        // of whole steps ends at an exact zero on time.
-        let limited = if change.abs() <= step * (1.0 + SNAP_TOLERANCE) {
-            change
-        } else {
+        let (next, limited) = slew_toward(self.last_nm, goal, step);
+        if limited {
             self.counts.slew_limited_substeps += 1;
-            change.clamp(-step, step)
-        };
-        // last_nm and goal are both within ±max, so the sum is too; the clamp
-        // only guards against rounding.
-        self.last_nm = (self.last_nm + limited).clamp(-max, max);
+        }
+        // last_nm and goal are both within ±max, so the result is too; the
+        // clamp only guards against rounding.
+        self.last_nm = next.clamp(-max, max);
         self.last_nm
+    }
+}
+
+/// One slew-limited move from `last` towards `goal` by at most `step`:
+/// the new value, and whether the limit shaped it. Within rounding of one
+/// step it lands on the goal exactly, so a ramp of whole steps ends at an
+/// exact zero on time.
+pub fn slew_toward(last: f64, goal: f64, step: f64) -> (f64, bool) {
+    let change = goal - last;
+    if change.abs() <= step * (1.0 + SNAP_TOLERANCE) {
+        (last + change, false)
+    } else {
+        (last + change.clamp(-step, step), true)
     }
 }
 

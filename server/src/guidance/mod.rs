@@ -32,6 +32,7 @@ pub mod config;
 pub mod envelope;
 pub mod gains;
 pub mod reference;
+pub mod remote;
 
 #[cfg(test)]
 mod tests;
@@ -51,6 +52,7 @@ pub use config::{
 pub use envelope::{Command, Envelope};
 pub use gains::EffectiveGains;
 pub use reference::Reference;
+pub use remote::{GuidanceStream, RemoteLaw};
 
 /// A wheel rate beyond this is not physical, rad/s; the reference never
 /// starts faster (a hand spin peaks near 20 rad/s).
@@ -114,6 +116,19 @@ impl Ramp {
         let fraction = (substeps as f64 / f64::from(SUBSTEPS_PER_TICK)).min(1.0);
         from + (self.to - from) * fraction
     }
+}
+
+/// The law's sum: τ = a·P·e + a·D·ė + a·f·τ̂_align, N·m, for the error
+/// `error_rad` = θr − θ, its rate, and the aligning-torque estimate.
+pub fn pd_torque(
+    gains: &EffectiveGains,
+    error_rad: f64,
+    error_rate_radps: f64,
+    align_nm: f64,
+) -> f64 {
+    gains.stiffness_nm_per_rad * error_rad
+        + gains.damping_nms_per_rad * error_rate_radps
+        + gains.feedforward * align_nm
 }
 
 /// The guidance servo of one run.
@@ -248,6 +263,31 @@ impl Guidance {
         self.gains
     }
 
+    /// What a law beside a physical wheel needs for the coming tick
+    /// ([`RemoteLaw`]), with the wheel's aligning torque `align_nm` at the
+    /// end of the tick; `None` while guidance is not engaged.
+    pub fn stream(&self, align_nm: f64) -> Option<GuidanceStream> {
+        let (Target::Angle(ramp), Some(_), Some(tick)) =
+            (self.target, self.reference, self.last_target_tick)
+        else {
+            return None;
+        };
+        let e = &self.config.envelope;
+        Some(GuidanceStream {
+            tick,
+            target_rad: ramp.to,
+            authority: self.authority.value(),
+            stiffness_nm_per_rad: self.gains.stiffness_nm_per_rad,
+            damping_nms_per_rad: self.gains.damping_nms_per_rad,
+            feedforward: self.gains.feedforward,
+            align_torque_nm: align_nm,
+            torque_max_nm: e.torque_max_nm,
+            slew_nm_per_s: e.slew_nm_per_s,
+            bandwidth_radps: self.config.reference.bandwidth_radps,
+            stale_after_s: remote::STALE_AFTER_S,
+        })
+    }
+
     /// Counters and flags.
     pub fn stats(&self) -> GuidanceStats {
         let c = self.envelope.counts();
@@ -346,10 +386,7 @@ impl Guidance {
             .plant
             .wheel
             .align_torque_nm(car.front_lateral_force_n, self.plant.vehicle.steering_ratio);
-        let g = self.gains;
-        let torque_nm = g.stiffness_nm_per_rad * error_rad
-            + g.damping_nms_per_rad * error_rate_radps
-            + g.feedforward * align_nm;
+        let torque_nm = pd_torque(&self.gains, error_rad, error_rate_radps, align_nm);
         if torque_nm.is_finite() {
             Command::Drive(torque_nm)
         } else {

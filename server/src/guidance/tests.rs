@@ -27,6 +27,7 @@ fn controls(speed_mps: f64, hand: Option<Hand>) -> Controls {
         longitudinal: Longitudinal::Speed {
             target_mps: speed_mps,
         },
+        measured_wheel_rad: None,
     }
 }
 

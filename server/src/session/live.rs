@@ -19,12 +19,12 @@ use super::run::Run;
 use super::spec::{ExpertSlot, LabelSlot, SessionSpec, SimulatedDriver};
 use crate::expert::features::{FeatureMatrix, Features, feature_matrix};
 use crate::expert::{Expert, ExpertError, Observation};
-use crate::guidance::Guidance;
+use crate::guidance::{Guidance, GuidanceStream};
 use crate::sim::plant::{Controls, PlantState};
 use crate::sim::speed_profile::SpeedProfile;
 use crate::sim::time::TICK_DT_S;
 use crate::sim::vehicle::Longitudinal;
-use crate::sim::wheel::Hand;
+use crate::sim::wheel::{Hand, WheelSource};
 
 /// Largest |hand angle| a driver's input may hold, rad (the wheel's lock,
 /// 450°, plus margin).
@@ -71,6 +71,7 @@ impl SpeedControl {
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct DriverInput {
     hand_angle_rad: Option<f64>,
+    wheel_angle_rad: Option<f64>,
     throttle: f64,
     brake: f64,
 }
@@ -81,6 +82,9 @@ pub enum InputError {
     /// The hand angle is not finite or beyond the lock.
     #[error("hand_angle_rad must be finite and within ±{MAX_HAND_ANGLE_RAD:.3}, got {0}")]
     HandAngle(f64),
+    /// A physical wheel's angle is not finite or beyond the lock.
+    #[error("wheel_angle_rad must be finite and within ±{MAX_HAND_ANGLE_RAD:.3}, got {0}")]
+    WheelAngle(f64),
     /// A pedal is outside [0, 1].
     #[error("{0} must be in [0, 1], got {1}")]
     Pedal(&'static str, f64),
@@ -90,6 +94,7 @@ impl DriverInput {
     /// Hands off, pedals released.
     pub const RELEASED: Self = Self {
         hand_angle_rad: None,
+        wheel_angle_rad: None,
         throttle: 0.0,
         brake: 0.0,
     };
@@ -111,9 +116,27 @@ impl DriverInput {
         };
         Ok(Self {
             hand_angle_rad,
+            wheel_angle_rad: None,
             throttle: pedal("throttle", throttle)?,
             brake: pedal("brake", brake)?,
         })
+    }
+
+    /// A checked input from a physical wheel: its measured angle, finite and
+    /// within ±[`MAX_HAND_ANGLE_RAD`], pedals in [0, 1].
+    pub fn measured(wheel_angle_rad: f64, throttle: f64, brake: f64) -> Result<Self, InputError> {
+        if !(wheel_angle_rad.is_finite() && wheel_angle_rad.abs() <= MAX_HAND_ANGLE_RAD) {
+            return Err(InputError::WheelAngle(wheel_angle_rad));
+        }
+        Ok(Self {
+            wheel_angle_rad: Some(wheel_angle_rad),
+            ..Self::new(None, throttle, brake)?
+        })
+    }
+
+    /// A physical wheel's measured angle, rad.
+    pub fn wheel_angle_rad(&self) -> Option<f64> {
+        self.wheel_angle_rad
     }
 
     /// Where the hand holds the wheel, rad; `None` = hands off.
@@ -302,20 +325,24 @@ impl Session {
                 serde_json::json!({ "kind": "simulated", "driver": d.driver.params() })
             }
         };
+        let mut parameters = serde_json::json!({
+            "expert": self.expert_name(),
+            "guidance": self.guidance.config(),
+            "speed": self.speed,
+            "pilot": pilot,
+            "label": self.spec.label,
+            "stale_time_bound_s": self.guidance.stale_time_bound_s(),
+        });
+        if self.spec.wheel == WheelSource::Physical {
+            parameters["wheel"] = serde_json::json!(self.spec.wheel);
+        }
         MetaRecord {
             format: RECORDING_FORMAT.to_owned(),
             mode: self.spec.mode.name().to_owned(),
             course: self.spec.course.clone(),
             plant: self.spec.plant.clone(),
             seed: self.spec.seed,
-            parameters: serde_json::json!({
-                "expert": self.expert_name(),
-                "guidance": self.guidance.config(),
-                "speed": self.speed,
-                "pilot": pilot,
-                "label": self.spec.label,
-                "stale_time_bound_s": self.guidance.stale_time_bound_s(),
-            }),
+            parameters,
         }
     }
 
@@ -368,8 +395,13 @@ impl Session {
                 None
             }
         };
+        let physical = self.spec.wheel == WheelSource::Physical;
+        // A physical wheel stays where it was until a measurement arrives.
+        let measured_wheel_rad =
+            physical.then(|| self.input.wheel_angle_rad.unwrap_or(state.wheel.angle_rad));
         let hand = match &mut self.pilot {
             Pilot::HandsOff => None,
+            Pilot::External if physical => None,
             Pilot::External => self.input.hand_angle_rad.map(Hand::holding),
             Pilot::Simulated(s) => {
                 let mut hand = s.driver.act(&obs);
@@ -412,7 +444,11 @@ impl Session {
         // No target (no expert, or a failed one): the envelope ramps guidance out.
         self.guidance
             .set_target(expert_angle.unwrap_or(f64::NAN), tick);
-        let controls = Controls { hand, longitudinal };
+        let controls = Controls {
+            hand,
+            longitudinal,
+            measured_wheel_rad,
+        };
         let guidance = &mut self.guidance;
         let mut events: Vec<Event> = self
             .run
@@ -431,6 +467,7 @@ impl Session {
             wheel,
             input: InputMsg {
                 hand_angle_rad: hand.map(|h| h.target_angle_rad),
+                wheel_angle_rad: measured_wheel_rad,
                 throttle: match longitudinal {
                     Longitudinal::Pedals { throttle, .. } => throttle,
                     _ => 0.0,
@@ -454,6 +491,20 @@ impl Session {
         self.end_tick(None)
     }
 
+    /// What a law beside a physical wheel needs after this tick; `None` in
+    /// a simulated-wheel session or while guidance is not engaged.
+    pub fn guidance_stream(&self) -> Option<GuidanceStream> {
+        if self.spec.wheel != WheelSource::Physical {
+            return None;
+        }
+        let params = self.run.params();
+        let align_nm = params.wheel.align_torque_nm(
+            self.run.state().car.front_lateral_force_n,
+            params.vehicle.steering_ratio,
+        );
+        self.guidance.stream(align_nm)
+    }
+
     /// The car crossed the finish line.
     pub fn finished(&self) -> bool {
         self.run.finished()
@@ -472,26 +523,4 @@ impl Session {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn input_is_checked_once_where_it_enters() {
-        assert!(DriverInput::new(Some(0.1), 0.3, 0.0).is_ok());
-        assert!(DriverInput::new(None, 1.0, 1.0).is_ok());
-        assert_eq!(
-            DriverInput::new(Some(f64::NAN), 0.0, 0.0)
-                .err()
-                .map(|e| e.to_string()),
-            Some(format!(
-                "hand_angle_rad must be finite and within ±{MAX_HAND_ANGLE_RAD:.3}, got NaN"
-            ))
-        );
-        assert!(DriverInput::new(Some(13.0), 0.0, 0.0).is_err());
-        assert_eq!(
-            DriverInput::new(None, 1.5, 0.0),
-            Err(InputError::Pedal("throttle", 1.5))
-        );
-        assert!(DriverInput::new(None, 0.0, f64::INFINITY).is_err());
-    }
-}
+mod tests;

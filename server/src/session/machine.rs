@@ -20,6 +20,7 @@ use super::messages::{Event, SummaryRecord, TickRecord};
 use super::watchdog::{Trip, Watchdog, WatchdogConfig};
 use crate::expert::ExpertError;
 use crate::expert::features::FeatureMatrix;
+use crate::guidance::GuidanceStream;
 use crate::sim::time::{SimTime, TICK_HZ};
 
 /// A live session ends by itself after this long driving, s: a
@@ -147,6 +148,8 @@ pub enum Output {
         lap_time_s: f64,
         /// Cones hit so far in this run.
         cones_hit: u32,
+        /// For a physical wheel: what the law beside it needs.
+        guidance: Option<GuidanceStream>,
     },
     /// Record an event between ticks.
     Event(SimTime, Event),
@@ -412,6 +415,7 @@ impl LiveMachine {
             lap_time_s: run.state().time.seconds(),
             cones_hit: run.stats().cones_hit,
             record: Box::new(record),
+            guidance: self.session.guidance_stream(),
         });
         if self.session.finished() {
             self.end(SessionState::Finished, "finished", out);

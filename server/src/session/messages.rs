@@ -76,8 +76,13 @@ pub struct WheelMsg {
 /// What the driver's hands and feet did this tick.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize, JsonSchema)]
 pub struct InputMsg {
-    /// Commanded hand angle, rad; `None` = hands off.
+    /// Commanded hand angle, rad; `None` = hands off (and always `None`
+    /// with a physical wheel).
     pub hand_angle_rad: Option<f64>,
+    /// A physical wheel's measured angle, rad; absent with the simulated
+    /// wheel.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub wheel_angle_rad: Option<f64>,
     /// Throttle in [0, 1] (pedal driving).
     pub throttle: f64,
     /// Brake in [0, 1].

@@ -29,6 +29,7 @@ use crate::sim::course::Course;
 use crate::sim::plant::PlantParams;
 use crate::sim::seed::mix_seed;
 use crate::sim::speed_profile::{RandomProfileSpec, SpeedProfile, SpeedProfileError};
+use crate::sim::wheel::WheelSource;
 
 /// A trial that has not finished after this long is stopped (and counts as
 /// not completed), s. Random speed profiles are drawn this long.
@@ -195,6 +196,9 @@ pub struct SessionSpec {
     pub plant: PlantParams,
     /// What `expert_angle_rad` records.
     pub label: Label,
+    /// The simulated wheel, or a person's physical force-feedback wheel.
+    #[serde(default)]
+    pub wheel: WheelSource,
 }
 
 /// Why a spec cannot become a session. Each names what was wrong.
@@ -223,6 +227,11 @@ pub enum SpecError {
     /// Autopilot with a driver.
     #[error("an autopilot is hands off: it has no driver")]
     AutopilotWithDriver,
+    /// A physical wheel without a person.
+    #[error(
+        "wheel `physical`: only a trainee session without a simulated driver has a person holding a physical wheel"
+    )]
+    PhysicalWheelNeedsAPerson,
     /// The course was refused.
     #[error("course: {0}")]
     Course(String),
@@ -254,6 +263,7 @@ impl SessionSpec {
             seed,
             plant: PlantParams::default(),
             label: Label::Expert,
+            wheel: WheelSource::Simulated,
         }
     }
 
@@ -328,6 +338,9 @@ impl SessionSpec {
         }
         if self.mode == Mode::Autopilot && self.guidance.mode == GuidanceChoice::Off {
             return Err(SpecError::AutopilotWithoutGuidance);
+        }
+        if self.wheel == WheelSource::Physical && !self.has_person() {
+            return Err(SpecError::PhysicalWheelNeedsAPerson);
         }
         self.course
             .validate()

@@ -9,7 +9,7 @@ use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
 use super::course::Course;
-use super::time::{SUBSTEP_DT_S, SimTime};
+use super::time::{SUBSTEP_DT_S, SUBSTEPS_PER_TICK, SimTime};
 use super::vehicle::{self, Longitudinal, VehicleParams, VehicleState};
 use super::wheel::{self, Hand, WheelParams, WheelState, WheelTorques};
 
@@ -30,6 +30,11 @@ pub struct Controls {
     pub hand: Option<Hand>,
     /// Pedals, speed command or coasting.
     pub longitudinal: Longitudinal,
+    /// A physical wheel's measured angle, rad: the wheel follows it (its
+    /// dynamics are not simulated and `hand` is not used). `None` = the
+    /// simulated wheel.
+    #[serde(default)]
+    pub measured_wheel_rad: Option<f64>,
 }
 
 /// The full physical state of a run.
@@ -71,14 +76,28 @@ impl PlantParams {
         let align_nm = self
             .wheel
             .align_torque_nm(s.car.front_lateral_force_n, self.vehicle.steering_ratio);
-        s.torques = wheel::step(
-            &self.wheel,
-            &mut s.wheel,
-            controls.hand,
-            guidance_torque_nm,
-            align_nm,
-            SUBSTEP_DT_S,
-        );
+        s.torques = match controls.measured_wheel_rad {
+            Some(measured) => {
+                let into_tick = (s.time.substeps % u64::from(SUBSTEPS_PER_TICK)) as u32;
+                wheel::follow(
+                    &self.wheel,
+                    &mut s.wheel,
+                    measured,
+                    SUBSTEPS_PER_TICK - into_tick,
+                    guidance_torque_nm,
+                    align_nm,
+                    SUBSTEP_DT_S,
+                )
+            }
+            None => wheel::step(
+                &self.wheel,
+                &mut s.wheel,
+                controls.hand,
+                guidance_torque_nm,
+                align_nm,
+                SUBSTEP_DT_S,
+            ),
+        };
         let delta = self.road_wheel_angle_rad(s.wheel.angle_rad);
         vehicle::step(
             &self.vehicle,

@@ -6,6 +6,12 @@
 //! reduced by the power assist. The hand is a spring-damper towards a
 //! commanded hand angle (`None` = hands off). Angles are positive to the left.
 //! Semi-implicit Euler at the 960 Hz substep; pure, no I/O.
+//!
+//! A physical wheel ([`WheelSource::Physical`]) is not simulated: its
+//! measured angle is the wheel's angle ([`follow`]). Over a tick the wheel
+//! moves in equal steps from where it was to the measured angle, and the
+//! hand's torque is estimated from the same balance with θ̈ = 0 (the
+//! physical rim's own inertia is the device's business).
 
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
@@ -45,6 +51,19 @@ impl Default for WheelParams {
             power_assist: 0.85,
         }
     }
+}
+
+/// Where the wheel's angle comes from.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Hash, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum WheelSource {
+    /// The simulated wheel (inertia, damping, friction, lock), moved by a
+    /// hand model and the guidance motor.
+    #[default]
+    Simulated,
+    /// A physical force-feedback wheel: the driver sends its measured angle
+    /// and the guidance torque is applied beside it (the browser's loop).
+    Physical,
 }
 
 /// A hand on the wheel: a spring-damper pulling towards `target_angle_rad`.
@@ -169,10 +188,76 @@ pub fn step(
     }
 }
 
+/// Move a physical wheel's state one step of `dt_s` towards its measured
+/// angle `measured_rad` (clamped to the lock), reached after
+/// `steps_left` ≥ 1 equal steps. Returns the torques, the hand's estimated
+/// from J·θ̈ = 0: τ_hand = B·θ̇ + τ_friction + τ_align − τ_guidance, with the
+/// friction taking what it can when the wheel stands still.
+pub fn follow(
+    p: &WheelParams,
+    s: &mut WheelState,
+    measured_rad: f64,
+    steps_left: u32,
+    guidance_torque_nm: f64,
+    align_torque_nm: f64,
+    dt_s: f64,
+) -> WheelTorques {
+    let goal = if measured_rad.is_finite() {
+        measured_rad.clamp(-p.lock_rad, p.lock_rad)
+    } else {
+        s.angle_rad
+    };
+    let step = (goal - s.angle_rad) / f64::from(steps_left.max(1));
+    s.angle_rad += step;
+    s.rate_radps = step / dt_s;
+    let guidance_nm = finite_or_zero(guidance_torque_nm);
+    let align_nm = finite_or_zero(align_torque_nm);
+    let viscous_nm = p.damping_nms_per_rad * s.rate_radps;
+    let (friction_nm, hand_nm) = if s.rate_radps.abs() >= STICK_RATE_RADPS {
+        let f = p.coulomb_friction_nm * s.rate_radps.signum();
+        (f, viscous_nm + f + align_nm - guidance_nm)
+    } else {
+        let f = (guidance_nm - align_nm).clamp(-p.coulomb_friction_nm, p.coulomb_friction_nm);
+        (f, align_nm - guidance_nm + f)
+    };
+    WheelTorques {
+        hand_nm,
+        guidance_nm,
+        align_nm,
+        friction_nm,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::sim::time::SUBSTEP_DT_S;
+
+    /// A physical wheel reaches its measured angle at the tick's end in
+    /// equal steps, and the estimated hand torque closes the balance.
+    #[test]
+    fn a_physical_wheel_follows_its_measurement() {
+        let p = WheelParams::default();
+        let mut s = WheelState::default();
+        let mut last = WheelTorques::default();
+        for k in 0..32u32 {
+            last = follow(&p, &mut s, 0.32, 32 - k, 1.0, 0.2, SUBSTEP_DT_S);
+        }
+        assert!((s.angle_rad - 0.32).abs() < 1e-12);
+        // 0.01 rad per substep at 960 Hz = 9.6 rad/s.
+        assert!((s.rate_radps - 9.6).abs() < 1e-9);
+        // Hand = 0.3·9.6 + 0.3 + 0.2 − 1.0 = 2.38 N·m.
+        assert!((last.hand_nm - 2.38).abs() < 1e-9, "{}", last.hand_nm);
+        // Standing still against a pull within friction: no hand needed.
+        let t = follow(&p, &mut s, 0.32, 1, 0.25, 0.0, SUBSTEP_DT_S);
+        assert_eq!(t.hand_nm, 0.0);
+        // Beyond the lock it stops at the lock; NaN holds where it is.
+        follow(&p, &mut s, 100.0, 1, 0.0, 0.0, SUBSTEP_DT_S);
+        assert_eq!(s.angle_rad, p.lock_rad);
+        follow(&p, &mut s, f64::NAN, 1, 0.0, 0.0, SUBSTEP_DT_S);
+        assert_eq!(s.angle_rad, p.lock_rad);
+        assert_eq!(s.rate_radps, 0.0);
+    }
 
     /// J θ̈ + c θ̇ + k θ = 0 from θ(0) = θ0, θ̇(0) = 0 (underdamped):
     /// θ(t) = θ0 e^{−ζω t} (cos ω_d t + ζω/ω_d sin ω_d t).

@@ -1487,6 +1487,14 @@ export interface components {
             throttle?: number;
             /** @constant */
             type: "input";
+            /**
+             * Format: double
+             * @description A physical wheel's measured angle, rad, positive = left: only in a
+             *     session created with `wheel: physical`, and only there (instead
+             *     of `hand_angle_rad` and `steer_axis`).
+             * @default null
+             */
+            wheel_angle_rad?: number | null;
         } | {
             /** @description The command. */
             command: components["schemas"]["ControlCommand"];
@@ -1727,6 +1735,13 @@ export interface components {
              * @default null
              */
             trainee?: string | null;
+            /**
+             * @description `physical`: the trainee holds a force-feedback wheel (WebHID) whose
+             *     measured angle is the wheel's angle, and sends `wheel_angle_rad`
+             *     (default `simulated`).
+             * @default null
+             */
+            wheel?: components["schemas"]["WheelSource"] | null;
         } & (unknown & unknown & unknown);
         /** @description `POST /api/runs` for a study. */
         CreateStudy: {
@@ -2244,6 +2259,67 @@ export interface components {
             mode?: components["schemas"]["GuidanceChoice"];
         };
         /**
+         * @description What the server streams, once per tick, for the law beside a physical
+         *     wheel (the `guidance` field of a `state` frame).
+         */
+        GuidanceStream: {
+            /**
+             * Format: double
+             * @description The aligning torque at the wheel at the end of the tick, N·m.
+             */
+            align_torque_nm: number;
+            /**
+             * Format: double
+             * @description Authority in force, [0, 1] (already applied to the gains below).
+             */
+            authority: number;
+            /**
+             * Format: double
+             * @description Natural frequency of the reference filter, rad/s.
+             */
+            bandwidth_radps: number;
+            /**
+             * Format: double
+             * @description a·D, N·m·s/rad.
+             */
+            damping_nms_per_rad: number;
+            /**
+             * Format: double
+             * @description a·f, the scale on the aligning-torque estimate.
+             */
+            feedforward: number;
+            /**
+             * Format: double
+             * @description |dτ/dt| never exceeds this, N·m/s.
+             */
+            slew_nm_per_s: number;
+            /**
+             * Format: double
+             * @description With no newer stream after this long, the torque ramps out, s.
+             */
+            stale_after_s: number;
+            /**
+             * Format: double
+             * @description a·P, N·m/rad.
+             */
+            stiffness_nm_per_rad: number;
+            /**
+             * Format: double
+             * @description The expert's angle θd for this tick, clamped to the lock, rad.
+             */
+            target_rad: number;
+            /**
+             * Format: uint64
+             * @description The control tick the target belongs to (older ticks are ignored).
+             */
+            tick: number;
+            /**
+             * Format: double
+             * @description |τ| never exceeds this, N·m.
+             */
+            torque_max_nm: number;
+        };
+        /**
          * Format: uuid
          * @description A UUID in canonical lowercase form
          */
@@ -2265,7 +2341,8 @@ export interface components {
             brake: number;
             /**
              * Format: double
-             * @description Commanded hand angle, rad; `None` = hands off.
+             * @description Commanded hand angle, rad; `None` = hands off (and always `None`
+             *     with a physical wheel).
              */
             hand_angle_rad?: number | null;
             /**
@@ -2278,6 +2355,12 @@ export interface components {
              * @description Throttle in [0, 1] (pedal driving).
              */
             throttle: number;
+            /**
+             * Format: double
+             * @description A physical wheel's measured angle, rad; absent with the simulated
+             *     wheel.
+             */
+            wheel_angle_rad?: number | null;
         };
         /**
          * @description The parameters of the learning model: one table, documented with its
@@ -2716,6 +2799,11 @@ export interface components {
              */
             cones_hit: number;
             /**
+             * @description With a physical wheel: what the guidance law beside it needs
+             *     (absent otherwise, and while guidance is not engaged).
+             */
+            guidance?: components["schemas"]["GuidanceStream"] | null;
+            /**
              * Format: double
              * @description Time since the (last) start, s.
              */
@@ -2778,6 +2866,11 @@ export interface components {
              * @default null
              */
             trial?: number | null;
+            /**
+             * @description The simulated wheel or a physical one.
+             * @default simulated
+             */
+            wheel?: components["schemas"]["WheelSource"];
         };
         /** @description Session lifecycle. */
         SessionState: "created" | "running" | "paused" | "finished" | "aborted";
@@ -3462,6 +3555,8 @@ export interface components {
              */
             power_assist?: number;
         };
+        /** @description Where the wheel's angle comes from. */
+        WheelSource: "simulated" | "physical";
         /** @description `?role=viewer` and how the caller is known. */
         WsQuery: {
             /** @description `viewer` to watch; the owner connects as the driver otherwise. */

@@ -1,6 +1,7 @@
 //! A driver's choices, remembered in localStorage: which view of the
 //! course they drive and replay with (the top-down map or the
-//! driver's-eye view) and the keyboard steering rate.
+//! driver's-eye view), the keyboard steering rate and whether the drive
+//! page's sound is muted.
 
 import { KEY_STEER_RATE_DEGPS, KEY_STEER_RATES_DEGPS } from './input';
 
@@ -61,5 +62,31 @@ export function saveKeyRate(degps: number): void {
     localStorage.setItem(KEY_RATE_KEY, String(degps));
   } catch {
     /* storage off */
+  }
+}
+
+/** localStorage key of the drive page's mute. */
+export const MUTE_KEY = 'drivecoach.muted';
+/** The key that mutes and unmutes the drive page (`KeyboardEvent.code`). */
+export const MUTE_TOGGLE_KEY = 'KeyM';
+
+/** A stored mute: only `"true"` mutes (the default is sound on). */
+export function parseMuted(stored: string | null | undefined): boolean {
+  return stored === 'true';
+}
+
+export function loadMuted(): boolean {
+  try {
+    return parseMuted(localStorage.getItem(MUTE_KEY));
+  } catch {
+    return false;
+  }
+}
+
+export function saveMuted(muted: boolean): void {
+  try {
+    localStorage.setItem(MUTE_KEY, String(muted));
+  } catch {
+    /* storage off: the choice lasts for this page only */
   }
 }

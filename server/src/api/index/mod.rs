@@ -76,6 +76,7 @@ fn settings_of(mode: Mode, text: &str) -> Result<SessionSettings, IndexError> {
         speed: serde_json::from_value::<SpeedSpec>(field("speed")).unwrap_or_default(),
         seed: field("seed").as_u64().unwrap_or(0),
         trial: field("trial").as_u64().map(|t| t as usize),
+        wheel: serde_json::from_value(field("wheel")).unwrap_or_default(),
     })
 }
 

@@ -78,6 +78,7 @@ pub(super) fn plan_for(req: &CreateRun, has_model: bool) -> ApiResult<(TrialPlan
         seed: 0,
         plant: PlantParams::default(),
         label: Default::default(),
+        wheel: Default::default(),
     };
     spec.validate()
         .map_err(|e| ApiError::BadRequest(e.to_string()))?;

@@ -1,7 +1,8 @@
 //! Driving a session: the course (the followed top-down scene or the
 //! driver's-eye view, switched with V), the wheel widget, the HUD; keyboard, pointer and gamepad input sent at 30 Hz over the session's
 //! WebSocket; rumble scaled to the guidance torque; start/pause/reset/finish
-//! and the end-of-run summary. The scene draws the session's served geometry
+//! and the end-of-run summary; the engine, tyre and cue sounds (M mutes,
+//! `cockpit-sound.ts`). The scene draws the session's served geometry
 //! (kept from the create response, else `GET /api/sessions/{id}/geometry`,
 //! and refreshed by the WebSocket's `meta` frame).
 
@@ -12,14 +13,16 @@ import { ReconnectingSocket, connLabel, type ConnState } from '../../api/ws';
 import { h, errorBox } from '../../lib/dom';
 import { rumbleFor } from '../../lib/haptics';
 import { DriverControls, KEY_STEER_RATES_DEGPS } from '../../lib/input';
-import { VIEW_TOGGLE_KEY, loadKeyRate, saveKeyRate } from '../../lib/prefs';
+import { MUTE_TOGGLE_KEY, VIEW_TOGGLE_KEY, loadKeyRate, saveKeyRate } from '../../lib/prefs';
 import { FrameInterpolator } from '../../lib/interp';
 import { poseOfTick } from '../../lib/replay';
+import { rearShareOf } from '../../lib/sound';
 import { degFromRad, fmt, radFromDeg } from '../../lib/units';
 import { WheelRenderer } from '../../render/wheel';
 import type { Cleanup } from '../../router';
 import { CourseView } from '../course-view';
 import { gamepadPanel, connectedPads, setupFor } from './calibrate';
+import { CockpitSound } from './cockpit-sound';
 import { Hud, WheelReadouts, modeLabel, wheelLegend } from './hud';
 import { summaryDialog } from './summary';
 
@@ -106,6 +109,7 @@ export async function sessionView(root: HTMLElement, id: string): Promise<Cleanu
   ghost.addEventListener('change', () => void setGhost(ghost.checked));
 
   const pad = gamepadPanel((p, s) => controls.useGamepad(p.index, s));
+  const sound = new CockpitSound(rearShareOf(geometry.car));
 
   root.append(
     h('div', { class: 'controls' },
@@ -115,6 +119,7 @@ export async function sessionView(root: HTMLElement, id: string): Promise<Cleanu
       h('span', null, 'steering: ', source),
       h('label', { style: 'flex-direction:row;align-items:center;gap:0.3rem', title: 'keys: ← → steer, the wheel holds where you leave it; C centres' }, 'keys ', keyRate),
       view.toggleButton,
+      sound.button,
       h('label', { style: 'flex-direction:row;align-items:center', title: "the path the expert d1 drives on this course at this session's speed, on the road" }, ghost, ' ghost (G)'),
       conn,
       h('a', { href: `#/live/${id}`, target: '_blank', class: 'muted' }, 'viewer link'),
@@ -160,6 +165,7 @@ export async function sessionView(root: HTMLElement, id: string): Promise<Cleanu
     resetBtn.disabled = ended;
     finishBtn.disabled = ended;
     root.dataset.sessionState = s;
+    sound.setRunning(!ended && s === 'running');
     if (ended) hud.setBanner('Finished');
     else if (s === 'running') hud.setBanner(null);
     else if (s === 'paused') hud.setBanner('Paused', PAUSE_REASONS[reason ?? ''] ?? 'press Start or Space to go on');
@@ -183,6 +189,7 @@ export async function sessionView(root: HTMLElement, id: string): Promise<Cleanu
   const sock = new ReconnectingSocket(() => sessionSocketUrl(id), {
     onState: (s: ConnState) => {
       connected = s.kind === 'open';
+      sound.setConnected(connected);
       conn.className = `conn ${s.kind}`;
       conn.dataset.conn = s.kind;
       conn.textContent = ended && s.kind === 'closed' ? 'session over' : connLabel(s);
@@ -201,6 +208,7 @@ export async function sessionView(root: HTMLElement, id: string): Promise<Cleanu
         onEvents(t.events);
         hud.update({ speed_mps: t.car.speed_mps, speed_command_mps: t.input.speed_command_mps, lap_time_s: msg.lap_time_s, cones_hit: msg.cones_hit, authority: t.authority });
         if (msg.session_state !== sessionState) setState(msg.session_state);
+        sound.onFrame(t, msg.cones_hit);
       },
       status: (msg) => setState(msg.session_state, msg.reason),
       meta: (msg) => view.setGeometry(msg.geometry),
@@ -244,6 +252,10 @@ export async function sessionView(root: HTMLElement, id: string): Promise<Cleanu
     }
     if (e.code === VIEW_TOGGLE_KEY) {
       view.toggle();
+      return;
+    }
+    if (e.code === MUTE_TOGGLE_KEY) {
+      sound.toggle();
       return;
     }
     if (e.code === 'KeyG') {
@@ -370,6 +382,7 @@ export async function sessionView(root: HTMLElement, id: string): Promise<Cleanu
     window.removeEventListener('keyup', onKeyUp);
     window.removeEventListener('blur', onBlur);
     pad.dispose();
+    sound.dispose();
     sock.close('left the page');
     document.querySelectorAll('dialog.summary').forEach((d) => d.remove());
   };

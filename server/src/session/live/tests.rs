@@ -1,0 +1,87 @@
+//! A session's input check and the physical-wheel mode: the measured angle
+//! is the wheel's, guidance is streamed for the law beside the wheel.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use super::*;
+use crate::session::spec::{ExpertChoice, Mode, SpecError, SpeedSpec};
+use crate::sim::course::Course;
+
+#[test]
+fn input_is_checked_once_where_it_enters() {
+    assert!(DriverInput::new(Some(0.1), 0.3, 0.0).is_ok());
+    assert!(DriverInput::new(None, 1.0, 1.0).is_ok());
+    assert_eq!(
+        DriverInput::new(Some(f64::NAN), 0.0, 0.0)
+            .err()
+            .map(|e| e.to_string()),
+        Some(format!(
+            "hand_angle_rad must be finite and within ±{MAX_HAND_ANGLE_RAD:.3}, got NaN"
+        ))
+    );
+    assert!(DriverInput::new(Some(13.0), 0.0, 0.0).is_err());
+    assert_eq!(
+        DriverInput::new(None, 1.5, 0.0),
+        Err(InputError::Pedal("throttle", 1.5))
+    );
+    assert!(DriverInput::new(None, 0.0, f64::INFINITY).is_err());
+    assert!(matches!(
+        DriverInput::measured(f64::NAN, 0.0, 0.0),
+        Err(InputError::WheelAngle(a)) if a.is_nan()
+    ));
+    assert!(DriverInput::measured(0.1, 2.0, 0.0).is_err());
+}
+
+fn physical(mode: Mode) -> SessionSpec {
+    let mut spec = SessionSpec::new(mode, Course::default_slalom().unwrap(), ExpertChoice::D1, 5);
+    spec.speed = SpeedSpec::Constant { kmh: 30.0 };
+    spec.wheel = WheelSource::Physical;
+    spec
+}
+
+/// The measured angle is where the wheel is at the end of the tick (the
+/// next record's start), whatever torque acts; the record keeps the
+/// measurement and no hand; the stream carries the tick's target and the
+/// envelope.
+#[test]
+fn a_physical_wheel_is_where_it_is_measured() {
+    let mut session = physical(Mode::Trainee).build(None).unwrap();
+    let angles = [0.0, 0.2, 0.5, -0.3, -0.3, 1.0];
+    let mut previous = None;
+    for (k, &a) in angles.iter().enumerate() {
+        session.set_input(DriverInput::measured(a, 0.0, 0.0).unwrap());
+        let record = session.step();
+        assert_eq!(record.input.wheel_angle_rad, Some(a));
+        assert_eq!(record.input.hand_angle_rad, None);
+        if let Some(p) = previous {
+            assert_eq!(
+                record.wheel.angle_rad, p,
+                "tick {k} starts at the last measurement"
+            );
+        }
+        assert!((session.run().state().wheel.angle_rad - a).abs() < 1e-12);
+        previous = Some(a);
+        let stream = session.guidance_stream().expect("guidance engaged");
+        assert_eq!(stream.tick, record.tick);
+        let expert = record.expert_angle_rad.expect("d1 gives θd");
+        assert!((stream.target_rad - expert).abs() < 1e-12);
+        assert_eq!(stream.torque_max_nm, 3.0);
+        assert!(stream.stiffness_nm_per_rad > 0.0 && stream.damping_nms_per_rad > 0.0);
+    }
+    // Without a measurement the wheel stays where it was.
+    session.set_input(DriverInput::new(None, 0.0, 0.0).unwrap());
+    session.step();
+    assert!((session.run().state().wheel.angle_rad - 1.0).abs() < 1e-12);
+}
+
+#[test]
+fn only_a_person_holds_a_physical_wheel() {
+    let refused = physical(Mode::Autopilot).build(None).err();
+    assert!(matches!(
+        refused,
+        Some(SpecError::PhysicalWheelNeedsAPerson)
+    ));
+    let mut simulated = physical(Mode::Trainee);
+    simulated.wheel = WheelSource::Simulated;
+    assert!(simulated.build(None).unwrap().guidance_stream().is_none());
+}
