@@ -23,6 +23,7 @@ use super::programs;
 use super::settings::{CourseChoice, CreateSession, SessionSettings};
 use crate::recording::reader::{read_tick_records, read_topic};
 use crate::recording::store::SessionId;
+use crate::recording::wall_clock_ns;
 use crate::recording::writer::RecordingWriter;
 use crate::session::machine::{LiveMachine, SessionState};
 use crate::session::messages::{Event, Geometry, MetaRecord, SummaryRecord, TickRecord, topics};
@@ -253,7 +254,7 @@ pub async fn create(
         recording_bytes: None,
         program,
     };
-    let meta: MetaRecord = session.meta();
+    let meta: MetaRecord = session.meta().started_at(wall_clock_ns());
     let (store, index, dropped, put) = (
         state.store.clone(),
         state.index.clone(),

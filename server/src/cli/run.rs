@@ -50,6 +50,11 @@ pub struct RunArgs {
     /// Write each trial's recording here.
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Wall-clock start of the recordings' log times: RFC 3339 or seconds
+    /// since 1970 (default: now). The same start, seed and arguments give
+    /// byte-identical recordings.
+    #[arg(long, value_parser = crate::recording::parse_wall_clock)]
+    pub clock: Option<u64>,
     /// Print JSON instead of a table.
     #[arg(long)]
     pub json: bool,
@@ -180,6 +185,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         ..Executor::default()
     };
     let started = Instant::now();
+    let clock = args.clock.unwrap_or_else(crate::recording::wall_clock_ns);
     let open = |trial: usize| -> anyhow::Result<Job<TrialFile>> {
         let session = plan.trial(trial).build(model.as_ref())?;
         let sink = match &args.out {
@@ -188,7 +194,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
                 let file =
                     File::create(&path).with_context(|| format!("creating {}", path.display()))?;
                 let mut rec = Recorder::new(BufWriter::new(file))?;
-                rec.meta(SimTime::default(), &session.meta())?;
+                rec.meta(SimTime::default(), &session.meta().started_at(clock))?;
                 TrialFile::File(path, Box::new(rec))
             }
             None => TrialFile::None,

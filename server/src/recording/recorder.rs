@@ -10,9 +10,13 @@
 //! chunked recording when the session ends; the result is the file a
 //! chunked recorder would have written directly.
 //!
-//! Log times come from the simulation's substep counter, never the wall
-//! clock, so the same run gives a byte-identical file. This type does the
-//! encoding only; the server puts it on its own writer thread.
+//! Log times are the meta record's `wall_clock_start_ns` (the run's start,
+//! given by whoever starts the run; 0 when absent) plus the simulation's
+//! substep counter, never a clock read here, so the same run started at
+//! the same time gives a byte-identical file. Beside our channels every
+//! recording carries Foxglove's scene, the car's transform every tick and
+//! the path driven (see `foxglove`). This type does the encoding only; the
+//! server puts it on its own writer thread.
 
 use std::collections::BTreeMap;
 use std::io::{Seek, Write};
@@ -20,8 +24,9 @@ use std::io::{Seek, Write};
 use schemars::JsonSchema;
 use serde::Serialize;
 
+use super::foxglove;
 use crate::session::batch::TickSink;
-use crate::session::messages::{Event, MetaRecord, SummaryRecord, TickRecord, topics};
+use crate::session::messages::{Event, Geometry, MetaRecord, SummaryRecord, TickRecord, topics};
 use crate::sim::time::{SimTime, TICK_HZ};
 
 /// Ticks between chunk flushes: one second of driving.
@@ -52,6 +57,9 @@ struct Channels {
     tick: u16,
     event: u16,
     summary: u16,
+    scene: u16,
+    tf: u16,
+    path: u16,
 }
 
 /// Writes one run to MCAP.
@@ -61,6 +69,34 @@ pub struct Recorder<W: Write + Seek> {
     sequence: u32,
     ticks_since_flush: u64,
     buffer: Vec<u8>,
+    /// Log time of simulated time zero, ns since the epoch.
+    base_ns: u64,
+    /// The path so far, every [`foxglove::PATH_EVERY_TICKS`] ticks.
+    path: Vec<foxglove::Pose>,
+    /// A copied tick closed a second: flush before the next tick (after
+    /// the messages that belong to this one), as the recorder did.
+    flush_due: bool,
+}
+
+/// The part of a tick the path needs (read from a tick's JSON).
+#[derive(serde::Deserialize)]
+struct TickPose {
+    tick: u64,
+    car: CarPose,
+}
+
+#[derive(serde::Deserialize)]
+struct CarPose {
+    x_m: f64,
+    y_m: f64,
+    heading_rad: f64,
+}
+
+/// The part of a meta record the log times need.
+#[derive(serde::Deserialize)]
+struct MetaClock {
+    #[serde(default)]
+    wall_clock_start_ns: Option<u64>,
 }
 
 /// Schema name of the summary channel.
@@ -133,6 +169,21 @@ impl<W: Write + Seek> Recorder<W> {
                 topics::SUMMARY,
                 schema_bytes::<SummaryRecord>()?,
             )?,
+            scene: add(
+                "foxglove.SceneUpdate",
+                foxglove::topics::SCENE,
+                schema_bytes::<foxglove::SceneUpdate>()?,
+            )?,
+            tf: add(
+                "foxglove.FrameTransform",
+                foxglove::topics::TF,
+                schema_bytes::<foxglove::FrameTransform>()?,
+            )?,
+            path: add(
+                "foxglove.PosesInFrame",
+                foxglove::topics::PATH,
+                schema_bytes::<foxglove::PosesInFrame>()?,
+            )?,
         };
         Ok(Self {
             writer,
@@ -140,7 +191,30 @@ impl<W: Write + Seek> Recorder<W> {
             sequence: 0,
             ticks_since_flush: 0,
             buffer: Vec::with_capacity(4096),
+            base_ns: 0,
+            path: Vec::new(),
+            flush_due: false,
         })
+    }
+
+    /// The log time of simulated time `time`, ns.
+    pub fn log_time(&self, time: SimTime) -> u64 {
+        self.base_ns.saturating_add(time.nanos())
+    }
+
+    /// The car's transform for a tick and, every few ticks, a pose of the
+    /// path.
+    fn car_pose(
+        &mut self,
+        tick: u64,
+        car: (f64, f64, f64),
+        log_time: u64,
+    ) -> Result<(), RecordError> {
+        if tick % foxglove::PATH_EVERY_TICKS == 0 {
+            self.path.push(foxglove::Pose::at(car.0, car.1, 0.0, car.2));
+        }
+        let tf = foxglove::car_transform(car.0, car.1, car.2, log_time);
+        self.put_at(self.channels.tf, foxglove::topics::TF, log_time, &tf)
     }
 
     fn put<T: Serialize>(
@@ -150,6 +224,16 @@ impl<W: Write + Seek> Recorder<W> {
         time: SimTime,
         msg: &T,
     ) -> Result<(), RecordError> {
+        self.put_at(channel, topic, self.log_time(time), msg)
+    }
+
+    fn put_at<T: Serialize>(
+        &mut self,
+        channel: u16,
+        topic: &'static str,
+        log_time: u64,
+        msg: &T,
+    ) -> Result<(), RecordError> {
         self.buffer.clear();
         serde_json::to_writer(&mut self.buffer, msg)
             .map_err(|source| RecordError::Encode { topic, source })?;
@@ -157,16 +241,23 @@ impl<W: Write + Seek> Recorder<W> {
         let header = mcap::records::MessageHeader {
             channel_id: channel,
             sequence: self.sequence,
-            log_time: time.nanos(),
-            publish_time: time.nanos(),
+            log_time,
+            publish_time: log_time,
         };
         self.writer.write_to_known_channel(&header, &self.buffer)?;
         Ok(())
     }
 
-    /// The run's parameters; write first.
+    /// The run's parameters, then the Foxglove scene; write first. Log
+    /// times count from the meta's `wall_clock_start_ns` from here on.
     pub fn meta(&mut self, time: SimTime, meta: &MetaRecord) -> Result<(), RecordError> {
+        self.base_ns = meta.wall_clock_start_ns.unwrap_or(0);
         self.put(self.channels.meta, topics::META, time, meta)?;
+        let scene = foxglove::scene(
+            &Geometry::of(&meta.course, &meta.plant),
+            self.log_time(time),
+        );
+        self.put(self.channels.scene, foxglove::topics::SCENE, time, &scene)?;
         self.writer.flush()?;
         Ok(())
     }
@@ -194,13 +285,16 @@ impl<W: Write + Seek> Recorder<W> {
         json: &[u8],
     ) -> Result<(), RecordError> {
         self.sequence = self.sequence.wrapping_add(1);
+        let log_time = self.log_time(time);
         let header = mcap::records::MessageHeader {
             channel_id: self.channels.tick,
             sequence: self.sequence,
-            log_time: time.nanos(),
-            publish_time: time.nanos(),
+            log_time,
+            publish_time: log_time,
         };
         self.writer.write_to_known_channel(&header, json)?;
+        let car = (tick.car.x_m, tick.car.y_m, tick.car.heading_rad);
+        self.car_pose(tick.tick, car, log_time)?;
         for event in &tick.events {
             self.put(self.channels.event, topics::EVENT, time, event)?;
         }
@@ -218,15 +312,35 @@ impl<W: Write + Seek> Recorder<W> {
 
     /// A message read from another recording of ours, written unchanged on
     /// its topic's channel with the flushes the original had (after the
-    /// meta record, every [`FLUSH_EVERY_TICKS`] ticks), so that copying a
-    /// whole recording in order reproduces it. Topics that are not ours
-    /// are skipped.
+    /// scene, every [`FLUSH_EVERY_TICKS`] ticks), so that copying a whole
+    /// working file in order gives the recording a recorder would have
+    /// written. The path is made again from the ticks (a copied one is
+    /// skipped); topics that are not ours are skipped.
     pub fn copy(&mut self, topic: &str, log_time: u64, data: &[u8]) -> Result<(), RecordError> {
         let channel = match topic {
-            topics::META => self.channels.meta,
-            topics::TICK => self.channels.tick,
+            topics::META => {
+                if let Ok(m) = serde_json::from_slice::<MetaClock>(data) {
+                    self.base_ns = m.wall_clock_start_ns.unwrap_or(0);
+                }
+                self.channels.meta
+            }
+            topics::TICK => {
+                if std::mem::take(&mut self.flush_due) {
+                    self.flush()?;
+                }
+                if let Ok(t) = serde_json::from_slice::<TickPose>(data)
+                    && t.tick % foxglove::PATH_EVERY_TICKS == 0
+                {
+                    let c = t.car;
+                    self.path
+                        .push(foxglove::Pose::at(c.x_m, c.y_m, 0.0, c.heading_rad));
+                }
+                self.channels.tick
+            }
             topics::EVENT => self.channels.event,
             topics::SUMMARY => self.channels.summary,
+            foxglove::topics::SCENE => self.channels.scene,
+            foxglove::topics::TF => self.channels.tf,
             _ => return Ok(()),
         };
         self.sequence = self.sequence.wrapping_add(1);
@@ -238,8 +352,12 @@ impl<W: Write + Seek> Recorder<W> {
         };
         self.writer.write_to_known_channel(&header, data)?;
         match topic {
-            topics::META => Ok(self.writer.flush()?),
-            topics::TICK => self.tick_written(),
+            foxglove::topics::SCENE => Ok(self.writer.flush()?),
+            topics::TICK => {
+                self.ticks_since_flush += 1;
+                self.flush_due = self.ticks_since_flush >= FLUSH_EVERY_TICKS;
+                Ok(())
+            }
             _ => Ok(()),
         }
     }
@@ -257,8 +375,20 @@ impl<W: Write + Seek> Recorder<W> {
         Ok(())
     }
 
-    /// The summary, then the MCAP summary section and footer.
+    /// The path driven, the summary, then the MCAP summary section and
+    /// footer.
     pub fn finish(mut self, time: SimTime, summary: &SummaryRecord) -> Result<W, RecordError> {
+        if std::mem::take(&mut self.flush_due) {
+            self.flush()?;
+        }
+        if !self.path.is_empty() {
+            let path = foxglove::PosesInFrame {
+                timestamp: foxglove::Time::from_nanos(self.log_time(time)),
+                frame_id: foxglove::COURSE_FRAME.to_owned(),
+                poses: std::mem::take(&mut self.path),
+            };
+            self.put(self.channels.path, foxglove::topics::PATH, time, &path)?;
+        }
         self.put(self.channels.summary, topics::SUMMARY, time, summary)?;
         self.writer.finish()?;
         Ok(self.writer.into_inner())

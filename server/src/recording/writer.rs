@@ -232,7 +232,7 @@ fn write_loop(
     for msg in rx.iter().flatten() {
         let result = match msg {
             WriterMsg::Tick(time, tick, json) => {
-                metrics_from.get_or_insert(time.nanos());
+                metrics_from.get_or_insert(recorder.log_time(time));
                 recorder.tick_encoded(time, &tick, json.as_bytes())
             }
             WriterMsg::Event(time, event) => recorder.event(time, &event),
@@ -426,6 +426,18 @@ mod tests {
             .unwrap_or_else(|e| panic!("{e}"))
             .into_inner();
         let written = std::fs::read(&finished.path).unwrap_or_default();
+        let topics_of = |b: &[u8]| -> Vec<(String, u64, usize)> {
+            mcap::MessageStream::new(b)
+                .unwrap_or_else(|e| panic!("{e}"))
+                .map(|m| m.unwrap_or_else(|e| panic!("{e}")))
+                .map(|m| (m.channel.topic.clone(), m.log_time, m.data.len()))
+                .collect()
+        };
+        let (a, b) = (topics_of(&written), topics_of(&direct));
+        for (i, (x, y)) in a.iter().zip(&b).enumerate() {
+            assert_eq!(x, y, "message {i}");
+        }
+        assert_eq!(a.len(), b.len());
         assert_eq!(written.len(), direct.len());
         assert!(written == direct, "the recording differs from a direct one");
     }

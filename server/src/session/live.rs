@@ -343,6 +343,7 @@ impl Session {
             plant: self.spec.plant.clone(),
             seed: self.spec.seed,
             parameters,
+            wall_clock_start_ns: None,
         }
     }
 

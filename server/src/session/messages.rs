@@ -272,6 +272,22 @@ pub struct MetaRecord {
     pub seed: u64,
     /// Everything else in force (driver, speed profile, guidance…), free-form JSON.
     pub parameters: serde_json::Value,
+    /// Wall-clock time of the run's start, ns since the Unix epoch: the
+    /// recording's log times are this plus simulated time. Absent in
+    /// recordings made before it (their log times start at 0).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub wall_clock_start_ns: Option<u64>,
+}
+
+impl MetaRecord {
+    /// This record for a run started at `ns` (wall clock, ns since the
+    /// epoch).
+    pub fn started_at(self, ns: u64) -> Self {
+        Self {
+            wall_clock_start_ns: Some(ns),
+            ..self
+        }
+    }
 }
 
 /// The end of a recording: the run's metrics.

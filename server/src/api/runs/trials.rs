@@ -16,6 +16,7 @@ use crate::api::settings::{CourseChoice, SessionSettings, expert_or_default};
 use crate::expert::cnn::CnnModel;
 use crate::recording::recorder::{RecordError, Recorder};
 use crate::recording::store::{SessionId, Store, StoreError};
+use crate::recording::wall_clock_ns;
 use crate::session::batch::{BatchSummary, Executor, Job, Next, Ran, StopRule, TickSink};
 use crate::session::machine::SessionState;
 use crate::session::messages::TickRecord;
@@ -148,7 +149,10 @@ impl RunContext {
             source,
         })?;
         let mut recorder = Recorder::new(BufWriter::new(file))?;
-        recorder.meta(SimTime::default(), &session.meta())?;
+        recorder.meta(
+            SimTime::default(),
+            &session.meta().started_at(wall_clock_ns()),
+        )?;
         Ok(Job {
             session,
             stop: StopRule::TRIAL,
