@@ -65,8 +65,14 @@ const hand = async (page) => Number(await page.textContent('[data-k=hand]'));
 test("the driver's-eye view: switched and remembered, mirror, dial, ghost, measured frame rate; keyboard steering holds", async () => {
   const page = await context.newPage();
   const errors = watch(page);
+  // three.js (the driver's-eye chunk) is fetched only when that view is shown.
+  const eyeChunks = [];
+  page.on('request', (r) => { if (/\/assets\/drivers-eye-[^/]*\.js$/.test(r.url())) eyeChunks.push(r.url()); });
+  await page.goto(`${server.url}/#/sessions`);
+  await page.waitForSelector('table, .empty, main');
   await page.goto(`${server.url}/#/drive`);
   await page.waitForSelector('select[name=course] option[value=slalom]', { state: 'attached' });
+  assert.deepEqual(eyeChunks, [], 'no three.js on the sessions list or the session form');
   await page.fill('input[name=trainee]', 'e2e-eye');
   await page.selectOption('select[name=guidance]', 'off');
   await page.selectOption('select[name=speed]', 'constant');
@@ -83,9 +89,11 @@ test("the driver's-eye view: switched and remembered, mirror, dial, ghost, measu
 
   // Top-down by default; V switches to the driver's eye, and the choice outlives a reload.
   assert.equal(await page.getAttribute('.scene-wrap', 'data-view'), 'top');
+  assert.deepEqual(eyeChunks, [], 'no three.js in the top-down view');
   await page.keyboard.press('KeyV');
   await poll(async () => (await page.getAttribute('.scene-wrap', 'data-view')) === 'eye', { what: "the driver's-eye view" });
   assert.equal(await page.evaluate(() => localStorage.getItem('drivecoach.view')), 'eye');
+  assert.equal(eyeChunks.length, 1, 'the driver\'s-eye chunk loads once it is shown');
   await page.reload();
   await page.waitForSelector('.conn.open');
   await poll(async () => (await page.getAttribute('.scene-wrap', 'data-view')) === 'eye', { what: "the driver's-eye view after a reload" });
