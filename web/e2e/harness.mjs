@@ -72,6 +72,8 @@ export async function startServer(extraArgs = [], opts = {}) {
     port,
     dataDir,
     logs,
+    /** The server's process id (to pause it with SIGSTOP in a test). */
+    pid: proc.pid,
     /** SIGTERM (graceful) or, with `crash: true`, SIGKILL. */
     async stop({ keepData = false, crash = false } = {}) {
       if (proc.exitCode == null) {

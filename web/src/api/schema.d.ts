@@ -2534,6 +2534,13 @@ export interface components {
              * @description Seed of the run's randomness.
              */
             seed: number;
+            /**
+             * Format: uint64
+             * @description Wall-clock time of the run's start, ns since the Unix epoch: the
+             *     recording's log times are this plus simulated time. Absent in
+             *     recordings made before it (their log times start at 0).
+             */
+            wall_clock_start_ns?: number | null;
         };
         /** @description Who drives. */
         Mode: "trainee" | "autopilot" | "demo";

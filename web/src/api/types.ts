@@ -67,3 +67,5 @@ export type GroupComparison = S['GroupComparison'];
 export type TraineeProgress = S['TraineeInProgram'];
 export type ProgramProgress = S['ProgramProgress'];
 export type EnrolBody = S['EnrolRequest'];
+export type GuidanceStream = S['GuidanceStream'];
+export type WheelSource = S['WheelSource'];

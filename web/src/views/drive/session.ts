@@ -25,6 +25,7 @@ import { gamepadPanel, connectedPads, setupFor } from './calibrate';
 import { CockpitSound } from './cockpit-sound';
 import { Hud, WheelReadouts, modeLabel, wheelLegend } from './hud';
 import { summaryDialog } from './summary';
+import { physicalDrive } from '../../wheel/drive';
 
 type ControlCommand = Extract<ClientMsg, { type: 'control' }>['command'];
 
@@ -110,6 +111,8 @@ export async function sessionView(root: HTMLElement, id: string): Promise<Cleanu
 
   const pad = gamepadPanel((p, s) => controls.useGamepad(p.index, s));
   const sound = new CockpitSound(rearShareOf(geometry.car));
+  // A force-feedback wheel (WebHID): its angle is the wheel's, guidance runs beside it.
+  const physical = info.settings.wheel === 'physical' ? physicalDrive((text) => say(text)) : null;
 
   root.append(
     h('div', { class: 'controls' },
@@ -127,6 +130,7 @@ export async function sessionView(root: HTMLElement, id: string): Promise<Cleanu
     h('div', { class: 'drive-grid' },
       sceneWrap,
       h('div', { class: 'side' },
+        physical?.el,
         h('div', { class: 'card' }, wheelCanvas,
           wheelLegend(),
           read.el,
@@ -190,6 +194,7 @@ export async function sessionView(root: HTMLElement, id: string): Promise<Cleanu
     onState: (s: ConnState) => {
       connected = s.kind === 'open';
       sound.setConnected(connected);
+      physical?.connection(connected);
       conn.className = `conn ${s.kind}`;
       conn.dataset.conn = s.kind;
       conn.textContent = ended && s.kind === 'closed' ? 'session over' : connLabel(s);
@@ -206,6 +211,7 @@ export async function sessionView(root: HTMLElement, id: string): Promise<Cleanu
         latest = t;
         interp.push(t.time_s, poseOf(t), performance.now());
         onEvents(t.events);
+        physical?.guidance(msg.guidance);
         hud.update({ speed_mps: t.car.speed_mps, speed_command_mps: t.input.speed_command_mps, lap_time_s: msg.lap_time_s, cones_hit: msg.cones_hit, authority: t.authority });
         if (msg.session_state !== sessionState) setState(msg.session_state);
         sound.onFrame(t, msg.cones_hit);
@@ -319,7 +325,8 @@ export async function sessionView(root: HTMLElement, id: string): Promise<Cleanu
     const pads = navigator.getGamepads ? Array.from(navigator.getGamepads()) : [];
     controls.update(dt, pads);
     source.textContent = controls.source.replace('_', ' ');
-    if (connected && !ended) sock.send(controls.message());
+    const input = physical ? physical.input(controls.throttle, controls.brake) : controls.message();
+    if (connected && !ended && input) sock.send(input);
     // Haptics: rumble with the size of the guidance torque while running.
     if (latest && sessionState === 'running' && controls.gamepadIndex != null) {
       const padNow = pads[controls.gamepadIndex];
@@ -371,6 +378,7 @@ export async function sessionView(root: HTMLElement, id: string): Promise<Cleanu
       sceneCanvas.dataset.carY = pose.y_m.toFixed(2);
     }
     read.update({ ...v, hand_angle_rad: hand });
+    physical?.draw();
   };
   raf = requestAnimationFrame(frame);
 
@@ -383,6 +391,7 @@ export async function sessionView(root: HTMLElement, id: string): Promise<Cleanu
     window.removeEventListener('blur', onBlur);
     pad.dispose();
     sound.dispose();
+    physical?.dispose();
     sock.close('left the page');
     document.querySelectorAll('dialog.summary').forEach((d) => d.remove());
   };

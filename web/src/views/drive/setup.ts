@@ -6,13 +6,14 @@
 import { api, errorText } from '../../api/client';
 import { listCourses } from '../../api/courses';
 import { rememberGeometry } from '../../api/sessions';
-import type { CourseName, CreateSessionBody, CreateSessionResponse, ExpertChoice } from '../../api/types';
+import type { CourseName, CreateSessionBody, CreateSessionResponse, ExpertChoice, WheelSource } from '../../api/types';
 import { currentUser, isInstructor } from '../../app';
 import { h, errorBox } from '../../lib/dom';
 import { go } from '../../router';
 import { gamepadPanel } from './calibrate';
 import { nextStepPanel } from './next';
 import { EXPERTS } from '../runs';
+import { wheelChoice } from '../../wheel/panel';
 
 export interface SessionChoices {
   trainee: string;
@@ -22,6 +23,8 @@ export interface SessionChoices {
   kmh: number;
   seed: number;
   expert: ExpertChoice;
+  /** A force-feedback wheel (WebHID) instead of the simulated one. */
+  wheel?: WheelSource;
 }
 
 /** The `POST /api/sessions` body for the form's choices. */
@@ -34,7 +37,7 @@ export function createBody(c: SessionChoices): CreateSessionBody {
       : c.speed === 'constant'
         ? { kind: 'constant', kmh: c.kmh }
         : { kind: 'random', seed: c.seed };
-  return { mode: 'trainee', trainee: c.trainee, course: c.course, guidance, speed, seed: c.seed, expert: c.expert };
+  return { mode: 'trainee', trainee: c.trainee, course: c.course, guidance, speed, seed: c.seed, expert: c.expert, ...(c.wheel === 'physical' ? { wheel: 'physical' as const } : {}) };
 }
 
 export async function setupView(root: HTMLElement): Promise<() => void> {
@@ -57,6 +60,7 @@ export async function setupView(root: HTMLElement): Promise<() => void> {
   const seed = h('input', { name: 'seed', type: 'number', min: 0, step: 1, value: 1 });
   const expert = h('select', { name: 'expert' }, ...EXPERTS.map(([v, label]) => h('option', { value: v }, label)));
   const kmhLabel = h('label', null, 'Cruise speed, km/h', kmh);
+  const wheel = wheelChoice();
   const syncSpeed = () => (kmhLabel.hidden = speed.value !== 'constant');
   speed.addEventListener('change', syncSpeed);
   syncSpeed();
@@ -67,6 +71,8 @@ export async function setupView(root: HTMLElement): Promise<() => void> {
       onsubmit: async (ev: Event) => {
         ev.preventDefault();
         msg.replaceChildren();
+        const noWheel = wheel.problem();
+        if (noWheel) return void msg.append(errorBox(noWheel));
         submit.disabled = true;
         try {
           const body = createBody({
@@ -77,6 +83,7 @@ export async function setupView(root: HTMLElement): Promise<() => void> {
             kmh: Number(kmh.value),
             seed: Number(seed.value),
             expert: expert.value as ExpertChoice,
+            wheel: wheel.source(),
           });
           const created = await api<CreateSessionResponse>('/api/sessions', { method: 'POST', body });
           rememberGeometry(created.id, created.geometry);
@@ -97,7 +104,9 @@ export async function setupView(root: HTMLElement): Promise<() => void> {
       kmhLabel,
       h('label', null, 'Expert', expert),
       h('label', null, 'Seed', seed),
+      h('label', null, 'Wheel', wheel.select),
     ),
+    wheel.el,
     h('p', null, submit),
     msg,
   );
@@ -116,5 +125,8 @@ export async function setupView(root: HTMLElement): Promise<() => void> {
     msg.append(errorBox(`Could not load the courses: ${errorText(e)}`));
   }
   await steps;
-  return () => pad.dispose();
+  return () => {
+    pad.dispose();
+    wheel.dispose();
+  };
 }
