@@ -190,6 +190,9 @@ for (const [key, protocol, peakNm] of [['pid', 'HID PID', 2], ['g29', 'Logitech 
       // Pedals and no throttle: the car stands still, so the expert's target is steady.
       await drivePhysical(page, server.url, { protocol, speed: 'pedals' });
       await poll(async () => (await stateFrames(page, (await now(page)) - 500)).some((f) => f.g), { what: 'guidance streams' });
+      // The session's τ_max is the wheel's peak (below the default 3 N·m), in the stream too.
+      const streamed = (await stateFrames(page, (await now(page)) - 500)).filter((f) => f.g).at(-1).g;
+      assert.equal(streamed.torque_max_nm, peakNm, "the stream's τ_max is the wheel's peak");
       // Forces flow at the device's rate while the rim turns freely under guidance.
       // Released 20° off the target, guidance brings the rim back: forces flow at the device's rate.
       const target0 = (await stateFrames(page, (await now(page)) - 200)).filter((f) => f.g).at(-1).g.target_rad;

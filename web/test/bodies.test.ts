@@ -23,6 +23,13 @@ describe('request bodies as the server takes them', () => {
     expect(createBody({ ...base, guidance: 'half', speed: 'constant' })).toMatchObject({ guidance: { mode: 'fixed', authority: 0.5 }, speed: { kind: 'constant', kmh: 40 } });
     expect(createBody({ ...base, guidance: 'off', speed: 'random' })).toMatchObject({ guidance: { mode: 'off' }, speed: { kind: 'random', seed: 3 } });
   });
+  it("session with a physical wheel: guidance's τ_max within the wheel's peak", () => {
+    const base = { trainee: 'ana', course: 'slalom', kmh: 40, seed: 3, expert: 'd1', guidance: 'fixed', speed: 'pedals' } as const;
+    expect(createBody({ ...base, wheel: 'physical', wheelPeakNm: 2.2 })).toMatchObject({ wheel: 'physical', guidance: { mode: 'fixed', authority: 1, torque_max_nm: 2.2 } });
+    expect(createBody({ ...base, wheel: 'physical', wheelPeakNm: 8 }).guidance).toEqual({ mode: 'fixed', authority: 1, torque_max_nm: 3 });
+    expect(createBody({ ...base, wheel: 'simulated', wheelPeakNm: 2.2 }).guidance).toEqual({ mode: 'fixed', authority: 1 });
+    expect(createBody({ ...base, wheel: 'physical', wheelPeakNm: Number.NaN }).guidance).toEqual({ mode: 'fixed', authority: 1 });
+  });
   it('run: driver and guidance only for simulated trainees', () => {
     const c = { course: 'slalom', trials: 2, driver: 'novice', guidance: 'fading', speed: 'random', kmh: 40, seed: 1, expert: 'd1' } as const;
     expect(runBody({ ...c, mode: 'autopilot' })).toEqual({ course: 'slalom', trials: 2, mode: 'autopilot', speed: { kind: 'random' }, seed: 1, expert: 'd1' });

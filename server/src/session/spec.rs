@@ -90,6 +90,12 @@ pub struct GuidanceSpec {
     /// Parameters of `fading` (default: the documented defaults).
     #[serde(default)]
     pub fading: Option<FadingParams>,
+    /// The torque limit τ_max, N·m (default 3, at most 10). A session with a
+    /// physical wheel sets it to the wheel's peak torque at most, so the
+    /// law, the stream and the recorded torque are what the motor gives.
+    #[serde(default)]
+    #[schemars(range(min = 0.0, max = 10.0))]
+    pub torque_max_nm: Option<f64>,
 }
 
 impl From<GuidanceChoice> for GuidanceSpec {
@@ -279,10 +285,14 @@ impl SessionSpec {
                 AuthorityMode::Fading(self.guidance.fading.clone().unwrap_or_default())
             }
         };
-        GuidanceConfig {
+        let mut config = GuidanceConfig {
             mode,
             ..GuidanceConfig::default()
+        };
+        if let Some(max) = self.guidance.torque_max_nm {
+            config.envelope.torque_max_nm = max;
         }
+        config
     }
 
     /// Whether a person holds the wheel.

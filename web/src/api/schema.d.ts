@@ -2257,6 +2257,14 @@ export interface components {
              * @default fixed
              */
             mode?: components["schemas"]["GuidanceChoice"];
+            /**
+             * Format: double
+             * @description The torque limit τ_max, N·m (default 3, at most 10). A session with a
+             *     physical wheel sets it to the wheel's peak torque at most, so the
+             *     law, the stream and the recorded torque are what the motor gives.
+             * @default null
+             */
+            torque_max_nm?: number | null;
         };
         /**
          * @description What the server streams, once per tick, for the law beside a physical

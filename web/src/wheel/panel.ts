@@ -52,6 +52,8 @@ export interface WheelChoice {
   /** The wheel's panel (its card shown when the physical wheel is chosen; a note when the browser has no WebHID). */
   el: HTMLElement;
   source(): WheelSource;
+  /** The connected wheel's peak torque, N·m (null: none connected). */
+  peakNm(): number | null;
   /** Why the session cannot be created yet (physical wheel chosen, none connected), or null. */
   problem(): string | null;
   dispose(): void;
@@ -175,6 +177,7 @@ export function wheelChoice(): WheelChoice {
     select,
     el,
     source: () => (select.value === 'physical' ? 'physical' : 'simulated'),
+    peakNm: () => connectedWheel()?.info.peak_nm ?? null,
     problem: () => (select.value === 'physical' && !connectedWheel() ? 'Connect the force-feedback wheel first (or choose the simulated wheel).' : null),
     dispose: unsubscribe,
   };

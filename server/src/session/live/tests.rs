@@ -85,3 +85,26 @@ fn only_a_person_holds_a_physical_wheel() {
     simulated.wheel = WheelSource::Simulated;
     assert!(simulated.build(None).unwrap().guidance_stream().is_none());
 }
+
+/// A session's τ_max can be lowered (a physical wheel's peak): the law
+/// and the stream keep to it; beyond the envelope's ceiling it is refused.
+#[test]
+fn the_torque_limit_is_a_session_setting() {
+    let mut spec = physical(Mode::Trainee);
+    spec.guidance.torque_max_nm = Some(2.2);
+    let mut session = spec.clone().build(None).unwrap();
+    for _ in 0..60 {
+        session.set_input(DriverInput::measured(-1.5, 0.0, 0.0).unwrap());
+        let record = session.step();
+        assert!(record.wheel.guidance_torque_nm.abs() <= 2.2 + 1e-12);
+    }
+    let stream = session.guidance_stream().unwrap();
+    assert_eq!(stream.torque_max_nm, 2.2);
+    spec.guidance.torque_max_nm = Some(11.0);
+    let refused = spec
+        .build(None)
+        .err()
+        .map(|e| e.to_string())
+        .unwrap_or_default();
+    assert!(refused.contains("envelope.torque_max_nm"), "{refused}");
+}

@@ -25,12 +25,20 @@ export interface SessionChoices {
   expert: ExpertChoice;
   /** A force-feedback wheel (WebHID) instead of the simulated one. */
   wheel?: WheelSource;
+  /** That wheel's peak torque, N·m: guidance's τ_max is kept within it. */
+  wheelPeakNm?: number | null;
 }
+
+/** The server's default guidance torque limit τ_max, N·m. */
+export const TORQUE_MAX_DEFAULT_NM = 3;
 
 /** The `POST /api/sessions` body for the form's choices. */
 export function createBody(c: SessionChoices): CreateSessionBody {
-  const guidance: CreateSessionBody['guidance'] =
+  const chosen: NonNullable<CreateSessionBody['guidance']> =
     c.guidance === 'half' ? { mode: 'fixed', authority: 0.5 } : c.guidance === 'fixed' ? { mode: 'fixed', authority: 1 } : { mode: c.guidance };
+  // A physical wheel's motor gives at most its peak: the server's τ_max (3 N·m by default) is kept within it.
+  const peak = c.wheel === 'physical' && c.wheelPeakNm != null && c.wheelPeakNm > 0 ? Math.min(TORQUE_MAX_DEFAULT_NM, c.wheelPeakNm) : null;
+  const guidance: CreateSessionBody['guidance'] = peak == null ? chosen : { ...chosen, torque_max_nm: peak };
   const speed: CreateSessionBody['speed'] =
     c.speed === 'pedals'
       ? { kind: 'pedals', initial_speed_mps: 0 }
@@ -84,6 +92,7 @@ export async function setupView(root: HTMLElement): Promise<() => void> {
             seed: Number(seed.value),
             expert: expert.value as ExpertChoice,
             wheel: wheel.source(),
+            wheelPeakNm: wheel.peakNm(),
           });
           const created = await api<CreateSessionResponse>('/api/sessions', { method: 'POST', body });
           rememberGeometry(created.id, created.geometry);
