@@ -67,6 +67,8 @@ test('cruise, keyboard and pointer steer; after a server crash the page retries,
   }
   await page.mouse.up();
   assert.equal((await page.textContent('[data-k=source]')).trim(), 'pointer');
+  // The page did not reflow under the pointer when the steering source changed.
+  assert.deepEqual(await (await page.$('.wheel-canvas')).boundingBox(), box, 'the wheel stayed where the drag began');
   await poll(async () => Math.abs(Number(await page.textContent('[data-k=hand]')) - 90) < 5, { what: 'the hand at +90° after the drag' });
 
   // The server crashes (kill -9): the badge says the connection is lost and retries.

@@ -85,7 +85,9 @@ export async function sessionView(root: HTMLElement, id: string): Promise<Cleanu
   const resetBtn = btn('Reset', '', 'reset');
   const finishBtn = btn('Finish', 'danger', 'finish');
   const handsOff = h('input', { type: 'checkbox', name: 'hands_off' });
-  const source = h('span', { class: 'badge', 'data-k': 'source' }, 'keyboard');
+  // A fixed width: the row must not reflow when the source changes (a drag
+  // that starts on the keyboard would move the wheel under the pointer).
+  const source = h('span', { class: 'badge', 'data-k': 'source', style: 'display:inline-block;min-width:5.6em;text-align:center' }, 'keyboard');
   const messages = h('div', { class: 'toast' });
   const read = new WheelReadouts(true);
   const keyRate = h('select', { name: 'key_rate', title: 'how fast ← and → turn the wheel' },
@@ -290,7 +292,11 @@ export async function sessionView(root: HTMLElement, id: string): Promise<Cleanu
   wheelCanvas.addEventListener('pointerdown', (e) => {
     wheelCanvas.setPointerCapture(e.pointerId);
     const a = wheel.pointerAngle(e.offsetX, e.offsetY);
-    drag = { last: a, angle: latest?.input.hand_angle_rad ?? latest?.wheel.angle_rad ?? controls.handAngle };
+    // The hand takes the wheel where it is when it was off it; otherwise the
+    // drag goes on from the hand's angle here, not the server's echo of it
+    // (a tick or more old).
+    const grabbed = controls.source === 'hands_off' ? latest?.wheel.angle_rad : undefined;
+    drag = { last: a, angle: grabbed ?? controls.handAngle };
     handsOff.checked = false;
     controls.setPointerAngle(drag.angle);
   });
