@@ -316,9 +316,14 @@ for (const [key, protocol] of [['pid', 'HID PID'], ['g29', 'Logitech classic']])
   test(`${protocol}: zero force within ${ZERO_WITHIN_MS} ms of the stop key, the stop button and the tab going hidden`, async () => {
     const { context, page, errors } = await wheelPage(key);
     try {
-      await drivePhysical(page, server.url, { protocol });
+      // Pedals and no throttle: the car stands, the expert's target is steady, so
+      // the rim held 40° off it feels a steady pull (a moving target could pass
+      // through the held angle just as the stop comes, and the force with it).
+      await drivePhysical(page, server.url, { protocol, speed: 'pedals' });
+      await poll(async () => (await stateFrames(page, (await now(page)) - 500)).some((f) => f.g), { what: 'guidance streams' });
+      const target = (await stateFrames(page, (await now(page)) - 500)).filter((f) => f.g).at(-1).g.target_rad;
       const pull = async () => {
-        await hold(page, key, 40 * DEG);
+        await hold(page, key, target + 40 * DEG);
         await poll(async () => Math.abs(forceAt(await fakeLog(page, key, (await now(page)) - 3000), await now(page))) > 0.5, { what: 'the force on' });
       };
       // The stop's time is taken in the page when its event fires (capture phase, before the app's listeners).
