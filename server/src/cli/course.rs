@@ -10,16 +10,8 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
-
-use crate::sim::course::generate::{CourseKind, generate};
+use crate::sim::course::generate::{CourseKind, generated};
 use crate::sim::course::{Course, course_schema};
-use crate::sim::seed::mix_seed;
-
-/// Index mixed into a generator seed, so a course's draws are not those of
-/// a trial with the same seed.
-const COURSE_SALT: u64 = 0xC0_5E;
 
 /// Subcommands of `drivecoach course`.
 #[derive(Debug, clap::Subcommand)]
@@ -64,8 +56,7 @@ pub fn run_to(cmd: CourseCmd, out: &mut impl Write) -> anyhow::Result<()> {
             kind,
             out: file,
         } => {
-            let mut rng = ChaCha8Rng::seed_from_u64(mix_seed(seed, COURSE_SALT));
-            let course = generate(kind, seed, &mut rng);
+            let course = generated(kind, seed);
             course
                 .validate()
                 .context("the generated course is invalid (a bug: please report the seed)")?;

@@ -7,9 +7,13 @@ use std::time::Instant;
 use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
 
-use crate::dataset::{DatasetConfig, Disturbance, LabelKind, PAPER_MANEUVERS, Split, generate};
+use crate::dataset::{
+    DatasetConfig, Disturbance, LabelKind, PAPER_MANEUVERS, PAPER_TEST_MANEUVERS, Split, generate,
+};
 use crate::sim::course::Course;
+use crate::sim::course::generate::{KINDS, generated};
 use crate::sim::plant::PlantParams;
+use crate::sim::seed::mix_seed;
 
 /// Arguments of `drivecoach dataset`.
 #[derive(Debug, clap::Args)]
@@ -26,9 +30,20 @@ pub struct DatasetArgs {
     /// Dataset seed.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Course file (default: the built-in slalom).
+    /// A course file; repeat for several (default, with no `--generated`
+    /// either: the built-in slalom).
     #[arg(long)]
-    pub course: Option<PathBuf>,
+    pub course: Vec<PathBuf>,
+    /// Add this many generated courses (`course generate` with kinds in
+    /// turn — slalom, double lane change, obstacle, mixed — and seeds drawn
+    /// from the dataset seed).
+    #[arg(long, default_value_t = 0)]
+    pub generated: u64,
+    /// Hold out this many courses: only test maneuvers drive them, so the
+    /// test split is of courses never seen in training (default: none with
+    /// one course, else round(courses · 73/573), at least 1).
+    #[arg(long)]
+    pub held_out_courses: Option<usize>,
     /// Worker threads (default: available cores).
     #[arg(long)]
     pub threads: Option<usize>,
@@ -53,12 +68,27 @@ pub const DEFAULT_PERTURB_TIME_S: f64 = 0.5;
 
 /// Run it.
 pub fn run(args: DatasetArgs) -> anyhow::Result<()> {
-    let course = match &args.course {
-        Some(path) => {
-            Course::load(path).with_context(|| format!("loading course {}", path.display()))?
-        }
-        None => Course::default_slalom()?,
-    };
+    let mut courses = args
+        .course
+        .iter()
+        .map(|path| {
+            Course::load(path).with_context(|| format!("loading course {}", path.display()))
+        })
+        .collect::<anyhow::Result<Vec<Course>>>()?;
+    courses.extend((1..=args.generated).map(|k| {
+        let kind = KINDS[(k - 1) as usize % KINDS.len()];
+        generated(kind, mix_seed(args.seed, k))
+    }));
+    if courses.is_empty() {
+        courses.push(Course::default_slalom()?);
+    }
+    let held_out_courses = args.held_out_courses.unwrap_or(if courses.len() > 1 {
+        ((courses.len() * PAPER_TEST_MANEUVERS) as f64 / PAPER_MANEUVERS as f64)
+            .round()
+            .max(1.0) as usize
+    } else {
+        0
+    });
     let threads = args
         .threads
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
@@ -67,7 +97,8 @@ pub fn run(args: DatasetArgs) -> anyhow::Result<()> {
         maneuvers: args.maneuvers,
         drivers: args.drivers,
         seed: args.seed,
-        course,
+        courses,
+        held_out_courses,
         plant: PlantParams::default(),
         threads,
         perturbation: Disturbance {
@@ -118,6 +149,24 @@ pub fn run(args: DatasetArgs) -> anyhow::Result<()> {
         e.3 = e.3.max(m.speed_max_kmh);
         e.4 = e.4.min(m.wheel_min_deg);
         e.5 = e.5.max(m.wheel_max_deg);
+    }
+    if !manifest.courses.is_empty() {
+        let held: Vec<&str> = manifest
+            .courses
+            .iter()
+            .filter(|c| c.split == Some(Split::Test))
+            .map(|c| c.name.as_str())
+            .collect();
+        println!(
+            "{} courses, {} held out for the test split{}",
+            manifest.courses.len(),
+            held.len(),
+            if held.is_empty() {
+                String::new()
+            } else {
+                format!(": {}", held.join(", "))
+            }
+        );
     }
     println!("driver  maneuvers  samples  speed km/h      wheel angle deg");
     for (name, (n, s, vlo, vhi, wlo, whi)) in per_driver {

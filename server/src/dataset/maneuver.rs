@@ -196,6 +196,7 @@ impl Maneuver {
             ticks: self.ticks.len() as u64,
             rejected,
             source: super::Source::Demo,
+            course: None,
         }
     }
 }

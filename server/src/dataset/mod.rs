@@ -53,8 +53,12 @@ pub struct DatasetConfig {
     pub drivers: usize,
     /// Dataset seed.
     pub seed: u64,
-    /// The course.
-    pub course: Course,
+    /// The courses (at least one). Maneuvers take them in turn.
+    pub courses: Vec<Course>,
+    /// How many of the courses are held out: every maneuver on them is a
+    /// test maneuver and no train maneuver uses them (0: every course is
+    /// in both splits, which are then by maneuver only).
+    pub held_out_courses: usize,
     /// Physical parameters.
     pub plant: PlantParams,
     /// Worker threads.
@@ -118,6 +122,23 @@ pub struct ManeuverEntry {
     /// Demonstration or DAgger rollout.
     #[serde(default)]
     pub source: Source,
+    /// The course's name (absent in one-course datasets made before:
+    /// the manifest's `course`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub course: Option<String>,
+}
+
+/// A course of a dataset and where its maneuvers went.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CourseEntry {
+    /// The course's name.
+    pub name: String,
+    /// `test`: held out (only test maneuvers drive it); `train`: only
+    /// train maneuvers; absent: both (a split by maneuver).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub split: Option<Split>,
+    /// Maneuvers on it.
+    pub maneuvers: usize,
 }
 
 /// The dataset's index.
@@ -127,8 +148,12 @@ pub struct Manifest {
     pub format: String,
     /// Dataset seed.
     pub seed: u64,
-    /// Course name.
+    /// Course name (the first course's, with several).
     pub course: String,
+    /// Every course with its split (absent in datasets made before several
+    /// courses were possible).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub courses: Vec<CourseEntry>,
     /// Feature names in order.
     pub feature_names: Vec<String>,
     /// Feature units in order.
@@ -198,6 +223,42 @@ pub enum DatasetError {
     /// Bad configuration.
     #[error("bad dataset configuration: {0}")]
     Config(String),
+}
+
+/// Which of `courses` are held out: a seeded choice of `held_out` of
+/// them, sorted.
+pub fn held_out_courses(courses: usize, held_out: usize, seed: u64) -> Vec<usize> {
+    let mut order: Vec<usize> = (0..courses).collect();
+    order.shuffle(&mut ChaCha8Rng::seed_from_u64(mix_seed(seed, u64::MAX - 1)));
+    let mut test: Vec<usize> = order.into_iter().take(held_out).collect();
+    test.sort_unstable();
+    test
+}
+
+/// The course of every maneuver: with no course held out, the courses in
+/// turn; else the test maneuvers (`test`, sorted) take the held-out
+/// courses in turn and the train maneuvers the others.
+pub fn course_of_maneuvers(
+    maneuvers: usize,
+    test: &[usize],
+    courses: usize,
+    held_out: &[usize],
+) -> Vec<usize> {
+    let train_courses: Vec<usize> = (0..courses).filter(|c| !held_out.contains(c)).collect();
+    let (mut n_test, mut n_train) = (0, 0);
+    (0..maneuvers)
+        .map(|i| {
+            if held_out.is_empty() {
+                i % courses
+            } else if test.binary_search(&i).is_ok() {
+                n_test += 1;
+                held_out[(n_test - 1) % held_out.len()]
+            } else {
+                n_train += 1;
+                train_courses[(n_train - 1) % train_courses.len()]
+            }
+        })
+        .collect()
 }
 
 /// Which maneuvers are held out: a seeded shuffle, ≈ 73/573 of them.
@@ -286,6 +347,12 @@ pub fn add_rollouts(
     progress: &(dyn Fn() + Sync),
 ) -> Result<Manifest, DatasetError> {
     let mut manifest = read_manifest(dir)?;
+    if manifest.courses.len() > 1 {
+        return Err(DatasetError::Config(format!(
+            "this dataset drives {} courses: rollouts need a one-course dataset on a built-in course",
+            manifest.courses.len()
+        )));
+    }
     let course = match Course::builtin(&manifest.course) {
         Some(Ok(c)) => c,
         Some(Err(e)) => {
@@ -369,15 +436,32 @@ pub fn generate(
         path: cfg.out_dir.clone(),
         source,
     })?;
+    let n_courses = cfg.courses.len();
+    if n_courses == 0 || (cfg.held_out_courses > 0 && cfg.held_out_courses >= n_courses) {
+        return Err(DatasetError::Config(format!(
+            "need at least one course, and fewer held-out courses than courses (got {n_courses} courses, {} held out)",
+            cfg.held_out_courses
+        )));
+    }
+    let mut names: Vec<&str> = cfg.courses.iter().map(|c| c.name.as_str()).collect();
+    names.sort_unstable();
+    if let Some(w) = names.windows(2).find(|w| w[0] == w[1]) {
+        return Err(DatasetError::Config(format!(
+            "two courses are named {:?}: a dataset's courses need distinct names",
+            w[0]
+        )));
+    }
     let drivers: Vec<DriverParams> = (0..cfg.drivers).map(styles::expert).collect();
     let test = test_indices(cfg.maneuvers, cfg.seed);
+    let held_out = held_out_courses(n_courses, cfg.held_out_courses, cfg.seed);
+    let course_of = course_of_maneuvers(cfg.maneuvers, &test, n_courses, &held_out);
     // A draw is (maneuver index, attempt); a rejected draw is redrawn in
     // its slot with the next attempt's seed.
     let draw = |index: usize, attempt: u32| -> Result<Job<Attempt>, DatasetError> {
         let driver = &drivers[index % drivers.len()];
         let seed = mix_seed(mix_seed(cfg.seed, index as u64), u64::from(attempt));
         let (spec, _) = maneuver_spec(
-            &cfg.course,
+            &cfg.courses[course_of[index]],
             &cfg.plant,
             driver,
             cfg.perturbation,
@@ -420,13 +504,35 @@ pub fn generate(
             let file = format!("m{index:04}.mcap");
             write_recording(&cfg.out_dir.join(&file), &m)?;
             progress();
-            Ok(Next::Done(m.entry(index, file, split, attempt)))
+            let mut entry = m.entry(index, file, split, attempt);
+            if n_courses > 1 {
+                entry.course = Some(cfg.courses[course_of[index]].name.clone());
+            }
+            Ok(Next::Done(entry))
         };
     let maneuvers = executor(cfg.threads).run(cfg.maneuvers, &|i| draw(i, 0), &close)?;
+    let courses = if n_courses > 1 {
+        cfg.courses
+            .iter()
+            .enumerate()
+            .map(|(c, course)| CourseEntry {
+                name: course.name.clone(),
+                split: match (held_out.is_empty(), held_out.contains(&c)) {
+                    (true, _) => None,
+                    (false, true) => Some(Split::Test),
+                    (false, false) => Some(Split::Train),
+                },
+                maneuvers: course_of.iter().filter(|&&k| k == c).count(),
+            })
+            .collect()
+    } else {
+        Vec::new()
+    };
     let manifest = Manifest {
         format: DATASET_FORMAT.to_owned(),
         seed: cfg.seed,
-        course: cfg.course.name.clone(),
+        course: cfg.courses[0].name.clone(),
+        courses,
         feature_names: FEATURE_NAMES.iter().map(|s| (*s).to_owned()).collect(),
         feature_units: FEATURE_UNITS.iter().map(|s| (*s).to_owned()).collect(),
         permutations: PERMUTATIONS.iter().map(|p| p.to_vec()).collect(),
@@ -454,5 +560,32 @@ mod tests {
         assert_eq!(test, test_indices(PAPER_MANEUVERS, 1));
         assert_ne!(test, test_indices(PAPER_MANEUVERS, 2));
         assert_eq!(test_indices(16, 5).len(), 2, "round(16·73/573)");
+    }
+
+    /// Held-out courses carry every test maneuver and no train maneuver;
+    /// the other courses share the train maneuvers in turn.
+    #[test]
+    fn a_course_split_keeps_test_courses_unseen() {
+        let test = test_indices(PAPER_MANEUVERS, 1);
+        let held = held_out_courses(20, 3, 1);
+        assert_eq!(held.len(), 3);
+        assert_eq!(held, held_out_courses(20, 3, 1));
+        let of = course_of_maneuvers(PAPER_MANEUVERS, &test, 20, &held);
+        for (i, c) in of.iter().enumerate() {
+            let is_test = test.binary_search(&i).is_ok();
+            assert_eq!(held.contains(c), is_test, "maneuver {i} on course {c}");
+        }
+        // 73 test maneuvers over 3 courses: 25, 24, 24; 500 over 17: 29 or 30.
+        let count = |c: usize| of.iter().filter(|&&k| k == c).count();
+        let mut per_test: Vec<usize> = held.iter().map(|&c| count(c)).collect();
+        per_test.sort_unstable();
+        assert_eq!(per_test, vec![24, 24, 25]);
+        assert!(
+            (0..20)
+                .filter(|c| !held.contains(c))
+                .all(|c| (29..=30).contains(&count(c)))
+        );
+        // No course held out: the courses in turn, in both splits.
+        assert_eq!(course_of_maneuvers(5, &[1], 2, &[]), vec![0, 1, 0, 1, 0]);
     }
 }

@@ -70,6 +70,27 @@ fn draw(rng: &mut impl Rng, lo: f64, hi: f64) -> f64 {
     lo + (hi - lo) * rng.random::<f64>()
 }
 
+/// Mixed into a generator seed, so a course's draws are not those of a
+/// trial with the same seed.
+const COURSE_SALT: u64 = 0xC0_5E;
+
+/// The course `drivecoach course generate --seed S --kind K` writes: the
+/// same for the same kind and seed.
+pub fn generated(kind: CourseKind, seed: u64) -> Course {
+    use rand::SeedableRng;
+    let mut rng =
+        rand_chacha::ChaCha8Rng::seed_from_u64(crate::sim::seed::mix_seed(seed, COURSE_SALT));
+    generate(kind, seed, &mut rng)
+}
+
+/// The kinds in turn, for a set of generated courses.
+pub const KINDS: [CourseKind; 4] = [
+    CourseKind::Slalom,
+    CourseKind::DoubleLaneChange,
+    CourseKind::Obstacle,
+    CourseKind::Mixed,
+];
+
 /// A course of `kind`, named after it and `seed`, from `rng`.
 pub fn generate(kind: CourseKind, seed: u64, rng: &mut impl Rng) -> Course {
     let w = draw(rng, 2.6, 3.6);
