@@ -3,7 +3,7 @@
 import { describe, expect, it } from 'vitest';
 import { Euler, Vector3 } from 'three';
 import { CAMERA_YAW_BACKWARD_RAD, CAMERA_YAW_FORWARD_RAD, threeFromCourse } from '../src/render/frame';
-import { DriverControls, HAND_LIMIT_RAD, KEY_RETURN_RATE_RADPS, keySteer } from '../src/lib/input';
+import { DriverControls, HAND_LIMIT_RAD, KEY_RETURN_RATE_RADPS, keySteer, wheelRangeOf } from '../src/lib/input';
 import { degFromRad, radFromDeg } from '../src/lib/units';
 import { ReplayClock, hitsBy, poseAt, tickIndexAt } from '../src/lib/replay';
 import { RENDER_SCALES, RenderScale } from '../src/render/render-scale';
@@ -93,6 +93,37 @@ describe('keyboard steering holds its angle', () => {
     c.keyDown('KeyC');
     for (let i = 0; i < 40; i++) c.update(tick, []);
     expect(c.handAngle).toBe(0);
+  });
+});
+
+describe("a wheel through the Gamepad API steers at its true angle", () => {
+  const tick = 1 / 30;
+  // Axis 0: centre 0, full left −1, full right +1 (as many wheels report it).
+  const steer = { axis: 0, center: 0, left: -1, right: 1, deadzone: 0.02 };
+  const pad = (x: number) => ({ index: 0, connected: true, mapping: '', axes: [x], buttons: [] }) as unknown as Gamepad;
+  const drive = (range_deg: number | null, x: number) => {
+    const c = new DriverControls();
+    c.useGamepad(0, { steer, throttle: null, brake: null, range_deg });
+    c.update(tick, [pad(0)]);
+    c.update(tick, [pad(x)]);
+    return c.message();
+  };
+  it('a 900° wheel turned a quarter of its way left is at +225°, full right at −450°', () => {
+    expect(degFromRad(drive(900, -0.5).hand_angle_rad ?? NaN)).toBeCloseTo(225, 9);
+    expect(degFromRad(drive(900, 1).hand_angle_rad ?? NaN)).toBeCloseTo(-450, 9);
+    // No dead zone for a wheel: 1 % of the way is 4.5°, not 0.
+    expect(degFromRad(drive(900, -0.01).hand_angle_rad ?? NaN)).toBeCloseTo(4.5, 9);
+    expect(degFromRad(drive(270, -1).hand_angle_rad ?? NaN)).toBeCloseTo(135, 9);
+  });
+  it('a stick (no range) still sends the normalised axis', () => {
+    expect(drive(null, -0.5)).toMatchObject({ steer_axis: expect.closeTo(0.5, 1) });
+    expect(drive(null, -0.5).hand_angle_rad).toBeUndefined();
+  });
+  it('a typed range is a wheel only within 90–1080°', () => {
+    expect(wheelRangeOf('900')).toBe(900);
+    expect(wheelRangeOf('')).toBeNull();
+    expect(wheelRangeOf('45')).toBeNull();
+    expect(wheelRangeOf('NaN')).toBeNull();
   });
 });
 

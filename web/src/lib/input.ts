@@ -43,6 +43,23 @@ export interface GamepadSetup {
   steer: AxisCalibration;
   throttle: PedalCalibration | null;
   brake: PedalCalibration | null;
+  /**
+   * A wheel's rotation lock to lock, degrees: its calibrated axis then maps
+   * to the wheel's true angle (±range/2, no dead zone) and is sent as the
+   * hand angle. Absent or null for a gamepad stick, whose ±1 maps to the
+   * server's `steer_axis` range (±180°).
+   */
+  range_deg?: number | null;
+}
+
+/** Rotation ranges a wheel's calibration accepts, degrees lock to lock. */
+export const WHEEL_RANGE_MIN_DEG = 90;
+export const WHEEL_RANGE_MAX_DEG = 1080;
+
+/** A typed rotation range, or null (a stick) when empty or out of range. */
+export function wheelRangeOf(text: string): number | null {
+  const v = Number(text);
+  return text.trim() !== '' && Number.isFinite(v) && v >= WHEEL_RANGE_MIN_DEG && v <= WHEEL_RANGE_MAX_DEG ? v : null;
 }
 
 export const DEFAULT_GAMEPAD: GamepadSetup = { steer: DEFAULT_STEER, throttle: null, brake: null };
@@ -146,7 +163,9 @@ export class DriverControls {
     this.gamepadIndex = pad.index;
     const raw = pad.axes[this.gamepad.steer.axis];
     if (raw !== undefined) {
-      const v = applyAxisCalibration(this.gamepad.steer, raw);
+      const range = this.gamepad.range_deg;
+      // A wheel's true angle has no dead zone (2 % of a 900° wheel's half is 9°).
+      const v = applyAxisCalibration(range ? { ...this.gamepad.steer, deadzone: 0 } : this.gamepad.steer, raw);
       if (this.lastPadSteer == null) this.lastPadSteer = v;
       else if (Math.abs(v - this.lastPadSteer) > GAMEPAD_TAKEOVER) this.source = 'gamepad';
       if (this.source === 'gamepad') this.lastPadSteer = v;
@@ -173,8 +192,14 @@ export class DriverControls {
   message(): InputMessage {
     const pedals = { throttle: this.throttle, brake: this.brake };
     switch (this.source) {
-      case 'gamepad':
+      case 'gamepad': {
+        const range = this.gamepad.range_deg;
+        if (range) {
+          const angle = clamp(this.steerAxis, -1, 1) * radFromDeg(range) * 0.5;
+          return { type: 'input', hand_angle_rad: clamp(angle, -HAND_LIMIT_RAD, HAND_LIMIT_RAD), ...pedals };
+        }
         return { type: 'input', steer_axis: clamp(this.steerAxis, -1, 1), ...pedals };
+      }
       case 'hands_off':
         return { type: 'input', hand_angle_rad: null, ...pedals };
       default:

@@ -5,7 +5,7 @@
 
 import { makeAxisCalibration, mostMovedAxis, type PedalCalibration } from '../../lib/calibration';
 import { h, setChildren } from '../../lib/dom';
-import { DEFAULT_GAMEPAD, type GamepadSetup } from '../../lib/input';
+import { DEFAULT_GAMEPAD, WHEEL_RANGE_MAX_DEG, WHEEL_RANGE_MIN_DEG, wheelRangeOf, type GamepadSetup } from '../../lib/input';
 
 const KEY = 'drivecoach.gamepad.';
 
@@ -96,7 +96,10 @@ function calibrate(index: number, done: (s: GamepadSetup) => void): void {
   const next = h('button', { type: 'button', class: 'primary next' }, 'Next');
   const skip = h('button', { type: 'button', class: 'skip' }, 'Skip');
   const cancel = h('button', { type: 'button' }, 'Cancel');
-  dialog.append(title, text, live, err, h('div', { class: 'controls' }, next, skip, cancel));
+  const range = h('input', { name: 'pad_range', type: 'number', min: WHEEL_RANGE_MIN_DEG, max: WHEEL_RANGE_MAX_DEG, step: 10, placeholder: 'a stick' });
+  const rangeLabel = h('label', { title: "a wheel's lock-to-lock rotation (a G29: 900): the wheel's true angle then steers; leave empty for a gamepad stick" },
+    `Wheel rotation, ° lock to lock (${WHEEL_RANGE_MIN_DEG}–${WHEEL_RANGE_MAX_DEG}; empty for a stick)`, range);
+  dialog.append(title, text, live, err, rangeLabel, h('div', { class: 'controls' }, next, skip, cancel));
   document.body.append(dialog);
   dialog.showModal();
 
@@ -154,6 +157,7 @@ function calibrate(index: number, done: (s: GamepadSetup) => void): void {
     }
     step++;
     if (step >= STEPS.length) {
+      setup = { ...setup, range_deg: wheelRangeOf(range.value) };
       saveGamepadSetup(pad.id, setup);
       close();
       done(setup);
