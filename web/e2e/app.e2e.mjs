@@ -3,29 +3,19 @@
 // shows, rumble is requested), watches it live, finishes it, finds it on the
 // dashboard, opens its review (plots drawn with data), checks progress, and
 // launches an automated run from its page. Screenshots go to out/e2e/.
-import { after, before, test } from 'node:test';
+import { test } from 'node:test';
 import assert from 'node:assert/strict';
 import { randomUUID } from 'node:crypto';
 import { join } from 'node:path';
-import { fakeGamepadScript, outDir, poll, startBrowser, startServer, watch } from './harness.mjs';
+import { DESKTOP, fakeGamepadScript, outDir, poll, useRig, watch } from './harness.mjs';
 
 let server;
 let browser;
 let context;
 let sessionId;
 
-before(async () => {
-  server = await startServer();
-  browser = await startBrowser();
-  context = await browser.newContext({ viewport: { width: 1400, height: 900 }, deviceScaleFactor: 1 });
-  await context.addInitScript(fakeGamepadScript);
-});
+useRig((r) => ({ server, browser, context } = r), { context: DESKTOP, initScript: fakeGamepadScript });
 
-after(async () => {
-  await context?.close();
-  await browser?.close();
-  await server?.stop();
-});
 
 /** Pixels of one colour (±tolerance) on a canvas: proof a series was drawn. */
 async function colouredPixels(page, selector, rgb, tol = 40) {

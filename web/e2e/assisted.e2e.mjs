@@ -13,24 +13,17 @@
 // Runs 2 and 3 are one series (course · guidance · speed band); run 2 is
 // first, so a best chosen by score with the earliest of equals winning
 // would pick it if assisted runs were not left out.
-import { after, before, test } from 'node:test';
+import { test } from 'node:test';
 import assert from 'node:assert/strict';
 import { join } from 'node:path';
-import { outDir, poll, startBrowser, startServer, watch } from './harness.mjs';
+import { outDir, poll, useRig, watch } from './harness.mjs';
 
 const TRAINEE = 'e2e-hana';
 let server;
 let browser;
 
-before(async () => {
-  server = await startServer();
-  browser = await startBrowser();
-});
+useRig((r) => ({ server, browser } = r));
 
-after(async () => {
-  await browser?.close();
-  await server?.stop();
-});
 
 const api = async (path) => {
   const r = await fetch(`${server.url}${path}`);

@@ -10,6 +10,7 @@ import { createServer } from 'node:net';
 import { tmpdir } from 'node:os';
 import { dirname, join, resolve } from 'node:path';
 import { fileURLToPath } from 'node:url';
+import { after, before } from 'node:test';
 import { chromium } from 'playwright-core';
 
 const here = dirname(fileURLToPath(import.meta.url));
@@ -152,4 +153,31 @@ export function watch(page) {
   page.on('pageerror', (e) => errors.push(`pageerror: ${e.message}`));
   page.on('console', (m) => m.type() === 'error' && errors.push(`console: ${m.text()}`));
   return errors;
+}
+
+/** The browser context most tests use: a desktop window at device scale 1. */
+export const DESKTOP = { viewport: { width: 1400, height: 900 }, deviceScaleFactor: 1 };
+
+/**
+ * The usual rig of a test file: a server and a browser started before its
+ * tests and stopped after them, and with `context` (options of
+ * `browser.newContext`) a context too, with `initScript` added to it.
+ * `set` receives `{ server, browser, context }` once they are up.
+ */
+export function useRig(set, { context = null, initScript = null } = {}) {
+  const rig = { server: null, browser: null, context: null };
+  before(async () => {
+    rig.server = await startServer();
+    rig.browser = await startBrowser();
+    if (context) {
+      rig.context = await rig.browser.newContext(context);
+      if (initScript) await rig.context.addInitScript(initScript);
+    }
+    set(rig);
+  });
+  after(async () => {
+    await rig.context?.close();
+    await rig.browser?.close();
+    await rig.server?.stop();
+  });
 }

@@ -12,9 +12,9 @@
 //    not hide pages) and muting (M) take every gain to 0 and the output to
 //    silence; the mute outlives a reload (no context is made while muted),
 //    the button unmutes, and finishing the run silences it again.
-import { after, before, test } from 'node:test';
+import { before, test } from 'node:test';
 import assert from 'node:assert/strict';
-import { poll, startBrowser, startServer, watch } from './harness.mjs';
+import { DESKTOP, poll, useRig, watch } from './harness.mjs';
 
 /** 800 rpm / 60 × 4 cylinders / 2 (lib/sound.ts). */
 const IDLE_HZ = 800 / 30;
@@ -27,19 +27,12 @@ let context;
 let page;
 let errors;
 
+useRig((r) => ({ server, browser, context } = r), { context: DESKTOP });
 before(async () => {
-  server = await startServer();
-  browser = await startBrowser();
-  context = await browser.newContext({ viewport: { width: 1400, height: 900 }, deviceScaleFactor: 1 });
   page = await context.newPage();
   errors = watch(page);
 });
 
-after(async () => {
-  await context?.close();
-  await browser?.close();
-  await server?.stop();
-});
 
 const NUMERIC = ['engineHz', 'rpm', 'gear', 'cutoffHz', 'engineGain', 'tyreLevel', 'tyreGain', 'masterGain', 'coneSounds', 'gateSounds', 'level'];
 /** The sound state on the mute button, numbers as numbers, with the HUD's speed of the same frame. */

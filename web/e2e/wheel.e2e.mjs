@@ -14,9 +14,9 @@
 // 5. the force is zero within 100 ms of the stop key, the stop button, the
 //    tab going hidden, the WebSocket dropping (server killed) and the
 //    stream stalling (server paused): the ms are printed.
-import { after, before, test } from 'node:test';
+import { test } from 'node:test';
 import assert from 'node:assert/strict';
-import { poll, startBrowser, startServer, watch } from './harness.mjs';
+import { poll, startServer, useRig, watch } from './harness.mjs';
 import { fakeDevices, fakeHidScript } from './fake-hid.mjs';
 
 /** The bound on every stop, ms (docs/wheels.md). */
@@ -26,15 +26,8 @@ const DEG = Math.PI / 180;
 let server;
 let browser;
 
-before(async () => {
-  server = await startServer();
-  browser = await startBrowser();
-});
+useRig((r) => ({ server, browser } = r));
 
-after(async () => {
-  await browser?.close();
-  await server?.stop();
-});
 
 /** A page with the fake WebHID whose chooser offers `key` ('pid' or 'g29'). */
 async function wheelPage(key) {
@@ -330,14 +323,29 @@ for (const [key, protocol] of [['pid', 'HID PID'], ['g29', 'Logitech classic']])
       await page.evaluate(() => {
         for (const type of ['keydown', 'click']) window.addEventListener(type, () => (window.__stopEventAt = performance.now()), { capture: true });
       });
+      // A loaded machine can hold a state frame back past the stream's 50 ms,
+      // and the law then releases by itself (the stall test below measures
+      // that): if the force was already off when the stop came and a frame
+      // gap that long preceded it, lift and try again (at most 5 times).
+      const stallBefore = async (t0) => {
+        const ts = (await stateFrames(page, t0 - 1000)).filter((f) => f.t <= t0).map((f) => f.t);
+        return ts.some((t, i) => i > 0 && t - ts[i - 1] > 50) || (ts.length > 0 && t0 - ts.at(-1) > 50);
+      };
       const measure = async (name, trigger, lift) => {
-        await pull();
-        const tBefore = await now(page);
-        await trigger();
-        await page.waitForTimeout(300);
-        const t0 = await page.evaluate(() => window.__stopEventAt);
-        assert.ok(t0 >= tBefore, 'the stop event was seen');
-        const ms = msToZero(await fakeLog(page, key, t0 - 3000), t0);
+        let t0, log;
+        for (let attempt = 1; ; attempt++) {
+          await pull();
+          const tBefore = await now(page);
+          await trigger();
+          await page.waitForTimeout(300);
+          t0 = await page.evaluate(() => window.__stopEventAt);
+          assert.ok(t0 >= tBefore, 'the stop event was seen');
+          log = await fakeLog(page, key, t0 - 3000);
+          if (Math.abs(forceAt(log, t0)) > 0.05 || attempt === 5 || !(await stallBefore(t0))) break;
+          console.log(`${protocol}: ${name}: a stalled frame released the force before the stop; again (attempt ${attempt})`);
+          await lift();
+        }
+        const ms = msToZero(log, t0);
         console.log(`${protocol}: ${name} → zero force in ${ms.toFixed(1)} ms`);
         assert.ok(ms <= ZERO_WITHIN_MS, `${name}: ${ms} ms`);
         await lift();
