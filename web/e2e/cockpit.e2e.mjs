@@ -10,11 +10,11 @@
 //    time, labels that do not pile up (markers kept, tooltips), and the
 //    replay: play, pause, 4×, scrub, cursors on the charts, the car on the
 //    path chart. Screenshots: drivers-eye.png, replay.png.
-import { after, before, test } from 'node:test';
+import { test } from 'node:test';
 import assert from 'node:assert/strict';
 import { writeFileSync } from 'node:fs';
 import { join } from 'node:path';
-import { outDir, poll, startBrowser, startServer, watch } from './harness.mjs';
+import { DESKTOP, outDir, poll, useRig, watch } from './harness.mjs';
 
 /** How long the frame rate is measured, ms (the brief asks for at least 5 s). */
 const FPS_WINDOW_MS = 5000;
@@ -26,17 +26,8 @@ let browser;
 let context;
 let sessionId;
 
-before(async () => {
-  server = await startServer();
-  browser = await startBrowser();
-  context = await browser.newContext({ viewport: { width: 1400, height: 900 }, deviceScaleFactor: 1 });
-});
+useRig((r) => ({ server, browser, context } = r), { context: DESKTOP });
 
-after(async () => {
-  await context?.close();
-  await browser?.close();
-  await server?.stop();
-});
 
 /** Pixels of the driver's-eye canvas by kind, read right after the app drew a frame. */
 const eyePixels = (page) => page.evaluate(() => new Promise((done) => requestAnimationFrame(() => {
@@ -243,6 +234,32 @@ test('the review: replay with cursors, heading and expert path, torque axis at �
   await page.screenshot({ path: join(outDir, 'replay.png') });
   await page.keyboard.press('KeyV');
   await poll(async () => (await page.getAttribute('.replay .scene-wrap', 'data-view')) === 'top', { what: "the replay's map" });
+  assert.deepEqual(errors, []);
+  await page.close();
+});
+
+test("outside the CNN's trained speeds the HUD says so, and the review lists it", async () => {
+  const page = await context.newPage();
+  const errors = watch(page);
+  await page.goto(`${server.url}/#/drive`);
+  await page.waitForSelector('select[name=course] option[value=slalom]', { state: 'attached' });
+  await page.fill('input[name=trainee]', 'e2e-untrained');
+  await page.selectOption('select[name=guidance]', 'fixed');
+  await page.selectOption('select[name=speed]', 'constant');
+  await page.fill('input[name=kmh]', '80');
+  await page.selectOption('select[name=expert]', 'cnn');
+  await page.click('form button[type=submit]');
+  await page.waitForURL(/#\/drive\/[^/]+$/);
+  const id = decodeURIComponent(page.url().split('/').pop());
+  await page.waitForSelector('.conn.open');
+  assert.equal(await page.isVisible('[data-k=untrained-speed]'), false, 'no warning before the start');
+  await page.click('button[data-command=start]');
+  await page.waitForSelector('[data-k=untrained-speed]', { state: 'visible' });
+  // The shipped model's range (models/README.md): 15–60 km/h.
+  assert.match(await page.textContent('[data-k=untrained-speed]'), /expert trained on 15–60 km\/h/);
+  await page.click('button[data-command=finish]');
+  await page.goto(`${server.url}/#/sessions/${encodeURIComponent(id)}`);
+  await poll(async () => (await page.$$eval('table td', (tds) => tds.map((t) => t.textContent))).some((t) => /80 km\/h: outside the expert's 15–60 km\/h/.test(t)), { what: 'the event in the review' });
   assert.deepEqual(errors, []);
   await page.close();
 });

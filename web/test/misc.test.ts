@@ -103,6 +103,15 @@ describe('events of a recording', () => {
   });
 });
 
+describe('event labels', () => {
+  it('names the trained speeds an event says the car left, in km/h', async () => {
+    const { eventLabel } = await import('../src/lib/trace');
+    // 22.22 m/s = 80 km/h; 4.18–16.66 m/s = 15–60 km/h.
+    expect(eventLabel({ kind: 'outside_trained_speed', speed_mps: 22.22, range: { min_mps: 4.18, max_mps: 16.66 } })).toBe("80 km/h: outside the expert's 15–60 km/h");
+    expect(eventLabel({ kind: 'inside_trained_speed', speed_mps: 4.2 })).toBe("15 km/h: back in the expert's speeds");
+  });
+});
+
 describe('resets in a recording', () => {
   it('keep session time increasing and split the attempts', async () => {
     const { attempts, sessionTimes, timedEvents } = await import('../src/lib/trace');

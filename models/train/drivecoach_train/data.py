@@ -187,6 +187,15 @@ def choose_val(train_indices: Sequence[int], val_frac: float, seed: int) -> List
     return sorted(int(i) for i in rng.choice(idx, size=n_val, replace=False)) if n_val else []
 
 
+def speed_range_mps(split: "Split", feature_names: Sequence[str]) -> List[float]:
+    """[lowest, highest] speed of a split's samples, m/s, rounded outward to 0.01:
+    the speeds a model trained on it has seen (the server warns outside them)."""
+    if len(split) == 0:
+        raise DatasetError("no samples to take a speed range from")
+    v = split.features[:, list(feature_names).index("speed_mps")]
+    return [math.floor(float(v.min()) * 100.0) / 100.0, math.ceil(float(v.max()) * 100.0) / 100.0]
+
+
 def load_dataset(data_dir: str, val_frac: float = 0.1, seed: int = 0, verbose: bool = False) -> Dataset:
     man = load_manifest(data_dir)
     perms = validate_permutations(man["permutations"])

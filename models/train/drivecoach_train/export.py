@@ -41,6 +41,7 @@ METADATA_KEYS = (
     "training",
     "metrics",
     "dense_widths",
+    "speed_range_mps",
 )
 
 

@@ -230,6 +230,7 @@ def build_metadata(ds, norm, metrics, training, dense):
         "input_layout": INPUT_LAYOUT,
         "output": OUTPUT_DESC,
         "normalisation": norm.to_json(ds.feature_names),
+        "speed_range_mps": D.speed_range_mps(ds.train, ds.feature_names),
         "dataset_seed": str(man.get("seed")),
         "dataset_split": {
             "train_maneuvers": len(ds.train.indices), "test_maneuvers": len(ds.test.indices),

@@ -8,7 +8,7 @@ import pytest
 
 from drivecoach_train import data as D
 from drivecoach_train import export as E
-from drivecoach_train import golden
+from drivecoach_train import fakedata, golden
 from drivecoach_train import model as M
 
 
@@ -143,3 +143,35 @@ def test_elu_identity_matches_the_onnx_elu_op():
     ours = run(nodes, [E._init("elu/zero", np.float32(0.0)), E._init("elu/one", np.float32(1.0))])
     assert np.all(np.isfinite(ours))
     np.testing.assert_allclose(ours, reference, atol=2e-7, rtol=1e-6)
+
+
+def test_the_trained_speed_range_is_the_train_splits_and_annotate_adds_it(trained, tmp_path):
+    """speed_range_mps is [min, max] of the train split's speed column, rounded outward to 0.01 m/s
+    (computed here with numpy from the split, not by the function under test); annotate writes the same
+    key into a model without it, keeps the graph, and refuses a dataset whose test maneuvers differ."""
+    import onnx
+
+    from drivecoach_train import annotate as A
+
+    ds = trained["res"]["ds"]
+    v = ds.train.features[:, ds.feature_names.index("speed_mps")]
+    expected = [np.floor(v.min() * 100) / 100, np.ceil(v.max() * 100) / 100]
+    meta = E.read_metadata(trained["path"])
+    assert meta["speed_range_mps"] == pytest.approx(expected, abs=1e-12)
+    assert expected[0] <= v.min() and v.max() <= expected[1] and expected[1] - expected[0] < (v.max() - v.min()) + 0.02
+
+    m = onnx.load(trained["path"])
+    kept = [p for p in m.metadata_props if p.key != "speed_range_mps"]
+    del m.metadata_props[:]
+    m.metadata_props.extend(kept)
+    bare = str(tmp_path / "bare.onnx")
+    onnx.save_model(m, bare)
+    out = str(tmp_path / "annotated.onnx")
+    assert A.annotate(bare, trained["data"], out) == pytest.approx(expected, abs=1e-12)
+    assert E.read_metadata(out)["speed_range_mps"] == pytest.approx(expected, abs=1e-12)
+    assert onnx.load(out).graph.SerializeToString() == onnx.load(bare).graph.SerializeToString()
+
+    other = tmp_path / "other_ds"
+    fakedata.write_dataset(str(other), n_maneuvers=10, ticks=60, seed=4, n_test=3)
+    with pytest.raises(D.DatasetError, match="test maneuvers"):
+        A.annotate(bare, str(other), str(tmp_path / "never.onnx"))

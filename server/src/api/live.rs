@@ -17,6 +17,7 @@ use tokio::time::Instant;
 use super::index::Index;
 use super::metrics::Metrics;
 use super::protocol::ServerMsg;
+use crate::expert::SpeedRange;
 use crate::guidance::GuidanceStream;
 use crate::recording::store::SessionId;
 use crate::recording::writer::RecordingWriter;
@@ -285,6 +286,7 @@ impl Shell {
                         .torque_limit_hits
                         .inc_by(hits.saturating_sub(self.limit_hits_seen));
                     self.limit_hits_seen = hits;
+                    let untrained = self.machine.session().outside_trained_speed();
                     match serde_json::to_string(&*record) {
                         Ok(json) => {
                             frame = Some(state_frame(
@@ -293,6 +295,7 @@ impl Shell {
                                 cones_hit,
                                 &json,
                                 guidance.as_ref(),
+                                untrained.as_ref(),
                             ));
                             if let Some(w) = self.writer.as_mut() {
                                 w.tick(time, *record, json);
@@ -417,6 +420,7 @@ fn state_frame(
     cones_hit: u32,
     tick_json: &str,
     guidance: Option<&GuidanceStream>,
+    untrained_speed: Option<&SpeedRange>,
 ) -> Utf8Bytes {
     let lap =
         serde_json::Number::from_f64(lap_time_s).map_or_else(|| "0".to_owned(), |n| n.to_string());
@@ -436,6 +440,15 @@ fn state_frame(
                 frame.push_str(&json);
             }
             Err(e) => tracing::error!("encoding a guidance stream: {e}"),
+        }
+    }
+    if let Some(range) = untrained_speed {
+        match serde_json::to_string(range) {
+            Ok(json) => {
+                frame.push_str(r#","untrained_speed":"#);
+                frame.push_str(&json);
+            }
+            Err(e) => tracing::error!("encoding a speed range: {e}"),
         }
     }
     frame.push('}');
@@ -477,7 +490,7 @@ mod tests {
         let mut session = spec.build(None).unwrap_or_else(|e| panic!("{e}"));
         let tick: TickRecord = session.step();
         let json = serde_json::to_string(&tick).unwrap_or_default();
-        let frame = state_frame(SessionState::Running, 1.25, 2, &json, None);
+        let frame = state_frame(SessionState::Running, 1.25, 2, &json, None, None);
         let parsed: ServerMsg = serde_json::from_str(&frame).unwrap_or_else(|e| panic!("{e}"));
         assert_eq!(
             parsed,
@@ -487,6 +500,7 @@ mod tests {
                 cones_hit: 2,
                 tick: tick.clone(),
                 guidance: None,
+                untrained_speed: None,
             }
         );
         let stream = crate::guidance::GuidanceStream {
@@ -502,8 +516,21 @@ mod tests {
             bandwidth_radps: 20.0,
             stale_after_s: 0.05,
         };
-        let frame = state_frame(SessionState::Running, 1.25, 2, &json, Some(&stream));
+        let range = crate::expert::SpeedRange {
+            min_mps: 4.1,
+            max_mps: 16.7,
+        };
+        let frame = state_frame(
+            SessionState::Running,
+            1.25,
+            2,
+            &json,
+            Some(&stream),
+            Some(&range),
+        );
         let parsed: ServerMsg = serde_json::from_str(&frame).unwrap_or_else(|e| panic!("{e}"));
-        assert!(matches!(parsed, ServerMsg::State { guidance: Some(g), .. } if g == stream));
+        assert!(
+            matches!(parsed, ServerMsg::State { guidance: Some(g), untrained_speed: Some(r), .. } if g == stream && r == range)
+        );
     }
 }

@@ -5,6 +5,7 @@
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
+use crate::expert::SpeedRange;
 use crate::guidance::GuidanceStream;
 use crate::session::live::DriverInput;
 pub use crate::session::live::MAX_HAND_ANGLE_RAD;
@@ -83,6 +84,10 @@ pub enum ServerMsg {
         /// (absent otherwise, and while guidance is not engaged).
         #[serde(default, skip_serializing_if = "Option::is_none")]
         guidance: Option<GuidanceStream>,
+        /// While the car's speed is outside the speeds the expert was
+        /// trained on: those speeds (its θd is not validated there).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        untrained_speed: Option<SpeedRange>,
     },
     /// The lifecycle state changed (or, on connect, what it is).
     Status {

@@ -18,10 +18,10 @@ use std::sync::Arc;
 use tract_onnx::prelude::*;
 use tract_onnx::tract_core::knobs::KnobScope;
 
-use super::ExpertError;
 use super::features::{
     FEATURE_COUNT, FEATURE_NAMES, FEATURE_UNITS, FeatureMatrix, MATRIX_ROWS, PERMUTATIONS,
 };
+use super::{ExpertError, SpeedRange};
 
 /// The model format this server understands.
 pub const EXPERT_FORMAT: &str = "drivecoach-expert/1";
@@ -59,7 +59,20 @@ pub enum ModelError {
         /// What the model says.
         found: String,
     },
+    /// A metadata value cannot be what it says it is.
+    #[error("model metadata `{field}` is not valid: {reason} (found {found})")]
+    Invalid {
+        /// The key.
+        field: &'static str,
+        /// What is wrong with it.
+        reason: &'static str,
+        /// What the model says.
+        found: String,
+    },
 }
+
+/// The metadata key of the trained speed range: `[min, max]`, m/s.
+pub const SPEED_RANGE_KEY: &str = "speed_range_mps";
 
 /// The model's self-description, as read from its ONNX metadata.
 #[derive(Debug, Clone, PartialEq)]
@@ -92,7 +105,27 @@ impl ModelMetadata {
         compare_json("feature_names", &FEATURE_NAMES, self.get("feature_names")?)?;
         compare_json("feature_units", &FEATURE_UNITS, self.get("feature_units")?)?;
         compare_json("permutations", &PERMUTATIONS, self.get("permutations")?)?;
+        self.speed_range()?;
         Ok(())
+    }
+
+    /// The speeds the model was trained on (`speed_range_mps`); `None` for a
+    /// model that does not say (trained before the key existed).
+    pub fn speed_range(&self) -> Result<Option<SpeedRange>, ModelError> {
+        let Some(text) = self.props.get(SPEED_RANGE_KEY) else {
+            return Ok(None);
+        };
+        let invalid = |reason| ModelError::Invalid {
+            field: SPEED_RANGE_KEY,
+            reason,
+            found: text.clone(),
+        };
+        let [min_mps, max_mps]: [f64; 2] =
+            serde_json::from_str(text).map_err(|_| invalid("not two numbers [min, max]"))?;
+        if !(min_mps.is_finite() && max_mps.is_finite() && 0.0 <= min_mps && min_mps < max_mps) {
+            return Err(invalid("needs 0 ≤ min < max, both finite"));
+        }
+        Ok(Some(SpeedRange { min_mps, max_mps }))
     }
 }
 
@@ -229,6 +262,11 @@ impl CnnModel {
     /// The model's metadata.
     pub fn metadata(&self) -> &ModelMetadata {
         &self.metadata
+    }
+
+    /// The speeds it was trained on, when its metadata says (checked at load).
+    pub fn speed_range(&self) -> Option<SpeedRange> {
+        self.metadata.speed_range().ok().flatten()
     }
 
     /// Where it was loaded from.
@@ -464,5 +502,51 @@ mod tests {
                 assert_eq!(bits, alone[start..end], "batch of {n} from {start}");
             }
         }
+    }
+
+    fn metadata_with(range: Option<&str>) -> ModelMetadata {
+        let mut props = BTreeMap::new();
+        if let Some(r) = range {
+            props.insert(SPEED_RANGE_KEY.to_owned(), r.to_owned());
+        }
+        ModelMetadata { props }
+    }
+
+    /// The trained range is read as `[min, max]` in m/s; a model without it
+    /// has none; a malformed one is refused, naming the key.
+    #[test]
+    fn the_trained_speed_range_is_read_or_refused() {
+        assert_eq!(metadata_with(None).speed_range().ok(), Some(None));
+        assert_eq!(
+            metadata_with(Some("[4.16, 16.67]")).speed_range().ok(),
+            Some(Some(SpeedRange {
+                min_mps: 4.16,
+                max_mps: 16.67
+            }))
+        );
+        for bad in ["[16.67, 4.16]", "[-1, 3]", "[4]", "\"fast\"", "[1, 2, 3]"] {
+            let e = metadata_with(Some(bad))
+                .speed_range()
+                .err()
+                .map(|e| e.to_string());
+            assert!(
+                e.as_deref()
+                    .is_some_and(|e| e.contains("speed_range_mps") && e.contains(bad)),
+                "{bad}: {e:?}"
+            );
+        }
+    }
+
+    /// The shipped model says what it was trained on: the 15–60 km/h
+    /// profiles of its dataset, within a few tenths of a km/h of the ends.
+    #[test]
+    fn the_shipped_model_has_its_trained_speeds() {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../models/expert.onnx");
+        let model = CnnModel::load(path).unwrap_or_else(|e| panic!("{e}"));
+        let r = model
+            .speed_range()
+            .unwrap_or_else(|| panic!("no {SPEED_RANGE_KEY}"));
+        assert!((r.min_mps * 3.6 - 15.0).abs() < 1.5, "{r:?}");
+        assert!((r.max_mps * 3.6 - 60.0).abs() < 1.5, "{r:?}");
     }
 }

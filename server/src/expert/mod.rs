@@ -12,6 +12,9 @@ pub mod noise;
 pub mod path;
 pub mod styles;
 
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
+
 use crate::sim::course::Course;
 use crate::sim::plant::{PlantParams, PlantState};
 use features::Features;
@@ -27,6 +30,34 @@ pub struct Observation<'a> {
     pub state: &'a PlantState,
     /// This tick's seven features.
     pub features: &'a Features,
+}
+
+/// The speeds an expert was trained on, m/s: outside them its answers are
+/// not validated, and the session says so (`Event::OutsideTrainedSpeed`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct SpeedRange {
+    /// Lowest trained speed, m/s.
+    pub min_mps: f64,
+    /// Highest trained speed, m/s.
+    pub max_mps: f64,
+}
+
+impl SpeedRange {
+    /// How far past an end the speed must go to count as outside, m/s
+    /// (0.5 km/h): a car cruising at an end does not flicker in and out.
+    pub const HYSTERESIS_MPS: f64 = 0.5 / 3.6;
+
+    /// Whether `speed_mps` is outside, given whether the last one was: out
+    /// past an end by more than [`Self::HYSTERESIS_MPS`], back once within
+    /// the ends.
+    pub fn is_outside(&self, speed_mps: f64, was_outside: bool) -> bool {
+        let margin = if was_outside {
+            0.0
+        } else {
+            Self::HYSTERESIS_MPS
+        };
+        !(speed_mps >= self.min_mps - margin && speed_mps <= self.max_mps + margin)
+    }
 }
 
 /// Why an expert could not answer.
@@ -48,4 +79,30 @@ pub trait Expert: Send {
     fn reset(&mut self);
     /// The desired steering-wheel angle, rad, positive = left. Called once per tick.
     fn desired_wheel_angle_rad(&mut self, obs: &Observation<'_>) -> Result<f64, ExpertError>;
+}
+
+#[cfg(test)]
+mod tests {
+    use super::SpeedRange;
+
+    /// Out once past an end by more than the hysteresis, back once within
+    /// the ends (hand-picked speeds around 4 and 16 m/s).
+    #[test]
+    fn the_speed_range_has_hysteresis() {
+        let r = SpeedRange {
+            min_mps: 4.0,
+            max_mps: 16.0,
+        };
+        let h = SpeedRange::HYSTERESIS_MPS;
+        assert!(!r.is_outside(10.0, false));
+        assert!(!r.is_outside(4.0 - 0.9 * h, false));
+        assert!(r.is_outside(4.0 - 1.1 * h, false));
+        assert!(r.is_outside(4.0 - 0.9 * h, true));
+        assert!(!r.is_outside(4.0, true));
+        assert!(!r.is_outside(16.0 + 0.9 * h, false));
+        assert!(r.is_outside(16.0 + 1.1 * h, false));
+        assert!(r.is_outside(16.05, true));
+        assert!(!r.is_outside(15.99, true));
+        assert!(r.is_outside(f64::NAN, false));
+    }
 }

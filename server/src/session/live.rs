@@ -18,7 +18,7 @@ use super::messages::{
 use super::run::Run;
 use super::spec::{ExpertSlot, LabelSlot, SessionSpec, SimulatedDriver};
 use crate::expert::features::{FeatureMatrix, Features, feature_matrix};
-use crate::expert::{Expert, ExpertError, Observation};
+use crate::expert::{Expert, ExpertError, Observation, SpeedRange};
 use crate::guidance::{Guidance, GuidanceStream};
 use crate::sim::plant::{Controls, PlantState};
 use crate::sim::speed_profile::SpeedProfile;
@@ -186,6 +186,8 @@ pub struct Session {
     input: DriverInput,
     hold: Hold,
     expert_failures: u64,
+    /// The car is outside the expert's trained speeds (with hysteresis).
+    outside_trained_speed: bool,
     pending: Option<Pending>,
 }
 
@@ -224,6 +226,7 @@ impl Session {
             input: DriverInput::RELEASED,
             hold: Hold::Free,
             expert_failures: 0,
+            outside_trained_speed: false,
             pending: None,
         }
     }
@@ -249,6 +252,7 @@ impl Session {
         self.input = DriverInput::RELEASED;
         self.hold = Hold::Free;
         self.expert_failures = 0;
+        self.outside_trained_speed = false;
         self.pending = None;
     }
 
@@ -305,6 +309,22 @@ impl Session {
     /// The expert (the batch executor asks it for the CNN's model).
     pub fn expert_slot(&self) -> &ExpertSlot {
         &self.expert
+    }
+
+    /// The speeds the expert was trained on, when it says (the CNN; the
+    /// synthetic experts plan for any speed).
+    pub fn trained_speed_range(&self) -> Option<SpeedRange> {
+        match &self.expert {
+            ExpertSlot::Cnn(runner) => runner.model().speed_range(),
+            _ => None,
+        }
+    }
+
+    /// The trained speeds while the car is outside them (the HUD's
+    /// warning), `None` while inside or with an expert that has none.
+    pub fn outside_trained_speed(&self) -> Option<SpeedRange> {
+        self.trained_speed_range()
+            .filter(|_| self.outside_trained_speed)
     }
 
     /// The expert's name as recorded.
@@ -458,6 +478,18 @@ impl Session {
             events.push(Event::Watchdog {
                 state: "expert_failed".to_owned(),
             });
+        }
+        if let Some(range) = self.trained_speed_range() {
+            let speed_mps = state.car.speed_mps;
+            let outside = range.is_outside(speed_mps, self.outside_trained_speed);
+            if outside != self.outside_trained_speed {
+                events.push(if outside {
+                    Event::OutsideTrainedSpeed { speed_mps, range }
+                } else {
+                    Event::InsideTrainedSpeed { speed_mps }
+                });
+            }
+            self.outside_trained_speed = outside;
         }
         let (car, wheel) = TickRecord::state_parts(self.run.params(), &state, self.run.state());
         TickRecord {

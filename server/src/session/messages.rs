@@ -7,6 +7,7 @@
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
+use crate::expert::SpeedRange;
 use crate::expert::features::FEATURE_COUNT;
 use crate::sim::plant::{PlantParams, PlantState};
 
@@ -124,6 +125,19 @@ pub enum Event {
     Control {
         /// The command.
         command: String,
+    },
+    /// The car's speed left the speeds the expert was trained on: its θd
+    /// (and the guidance that follows it) is not validated until it is back.
+    OutsideTrainedSpeed {
+        /// The speed, m/s.
+        speed_mps: f64,
+        /// The trained speeds.
+        range: SpeedRange,
+    },
+    /// The car's speed is back within the expert's trained speeds.
+    InsideTrainedSpeed {
+        /// The speed, m/s.
+        speed_mps: f64,
     },
 }
 

@@ -1953,6 +1953,24 @@ export interface components {
             command: string;
             /** @constant */
             kind: "control";
+        } | {
+            /** @constant */
+            kind: "outside_trained_speed";
+            /** @description The trained speeds. */
+            range: components["schemas"]["SpeedRange"];
+            /**
+             * Format: double
+             * @description The speed, m/s.
+             */
+            speed_mps: number;
+        } | {
+            /** @constant */
+            kind: "inside_trained_speed";
+            /**
+             * Format: double
+             * @description The speed, m/s.
+             */
+            speed_mps: number;
         };
         /** @description Who says which angle an expert would hold (θd). */
         ExpertChoice: "cnn" | "d1" | "d2" | "d3" | "d4";
@@ -2829,6 +2847,11 @@ export interface components {
             tick: components["schemas"]["TickRecord"];
             /** @constant */
             type: "state";
+            /**
+             * @description While the car's speed is outside the speeds the expert was
+             *     trained on: those speeds (its θd is not validated there).
+             */
+            untrained_speed?: components["schemas"]["SpeedRange"] | null;
         } | {
             /** @description Why: `connected`, `start`, `pause`, `reset`, `watchdog`, `disconnected`, `resumed`, `finished`, `shutdown`, … */
             reason: string;
@@ -2939,6 +2962,22 @@ export interface components {
             speeds_mps: number[];
             /** @description Knot times, s, strictly increasing, starting at 0. */
             times_s: number[];
+        };
+        /**
+         * @description The speeds an expert was trained on, m/s: outside them its answers are
+         *     not validated, and the session says so (`Event::OutsideTrainedSpeed`).
+         */
+        SpeedRange: {
+            /**
+             * Format: double
+             * @description Highest trained speed, m/s.
+             */
+            max_mps: number;
+            /**
+             * Format: double
+             * @description Lowest trained speed, m/s.
+             */
+            min_mps: number;
         };
         /** @description How the car's speed is set. */
         SpeedSpec: {

@@ -11,7 +11,7 @@
 
 import type { Event as RunEvent, TickRecord } from '../api/types';
 import { angleDiff } from './interp';
-import { degFromRad, kmhFromMps } from './units';
+import { degFromRad, fmt, kmhFromMps } from './units';
 
 export interface TraceColumns {
   t_s: number[];
@@ -206,6 +206,10 @@ export function eventLabel(e: RunEvent): string {
       return `watchdog: ${e.state}`;
     case 'control':
       return e.command;
+    case 'outside_trained_speed':
+      return `${fmt(kmhFromMps(e.speed_mps), 0)} km/h: outside the expert's ${fmt(kmhFromMps(e.range.min_mps), 0)}–${fmt(kmhFromMps(e.range.max_mps), 0)} km/h`;
+    case 'inside_trained_speed':
+      return `${fmt(kmhFromMps(e.speed_mps), 0)} km/h: back in the expert's speeds`;
     default:
       return (e as { kind: string }).kind;
   }

@@ -108,3 +108,84 @@ fn the_torque_limit_is_a_session_setting() {
         .unwrap_or_default();
     assert!(refused.contains("envelope.torque_max_nm"), "{refused}");
 }
+
+fn shipped_cnn() -> std::sync::Arc<crate::expert::cnn::CnnModel> {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../models/expert.onnx");
+    crate::expert::cnn::CnnModel::load(path).unwrap()
+}
+
+fn trained_speed_events(session: &mut Session, ticks: usize) -> Vec<(u64, Event)> {
+    let mut seen = Vec::new();
+    for _ in 0..ticks {
+        let r = session.step();
+        for e in r.events {
+            if matches!(
+                e,
+                Event::OutsideTrainedSpeed { .. } | Event::InsideTrainedSpeed { .. }
+            ) {
+                seen.push((r.tick, e));
+            }
+        }
+    }
+    seen
+}
+
+/// With the CNN, a speed outside the model's trained speeds is said once
+/// (an event, and the state the HUD reads), and its return once; inside
+/// them nothing is said; a synthetic expert has no trained speeds.
+#[test]
+fn the_cnn_says_when_the_speed_is_outside_what_it_was_trained_on() {
+    let model = shipped_cnn();
+    let range = model.speed_range().unwrap();
+    let autopilot = |kmh: f64, expert| {
+        let mut spec = SessionSpec::new(
+            Mode::Autopilot,
+            Course::default_slalom().unwrap(),
+            expert,
+            2,
+        );
+        spec.speed = SpeedSpec::Constant { kmh };
+        spec.build(Some(&model)).unwrap()
+    };
+    let mut fast = autopilot(80.0, ExpertChoice::Cnn);
+    let events = trained_speed_events(&mut fast, 60);
+    assert_eq!(events.len(), 1, "{events:?}");
+    assert!(
+        matches!(events[0], (0, Event::OutsideTrainedSpeed { speed_mps, range: r })
+        if (speed_mps - 80.0 / 3.6).abs() < 1e-9 && r == range)
+    );
+    assert_eq!(fast.outside_trained_speed(), Some(range));
+
+    let mut inside = autopilot(40.0, ExpertChoice::Cnn);
+    assert_eq!(trained_speed_events(&mut inside, 90), []);
+    assert_eq!(inside.outside_trained_speed(), None);
+
+    let mut synthetic = autopilot(80.0, ExpertChoice::D1);
+    assert_eq!(trained_speed_events(&mut synthetic, 30), []);
+    assert_eq!(synthetic.trained_speed_range(), None);
+
+    // From a standstill on the pedals: outside at once, back in as the car
+    // passes the lowest trained speed, and the restart forgets it.
+    let mut spec = SessionSpec::new(
+        Mode::Trainee,
+        Course::default_slalom().unwrap(),
+        ExpertChoice::Cnn,
+        2,
+    );
+    spec.speed = SpeedSpec::Pedals {
+        initial_speed_mps: 0.0,
+    };
+    let mut pedals = spec.build(Some(&model)).unwrap();
+    pedals.set_input(DriverInput::new(Some(0.0), 1.0, 0.0).unwrap());
+    let events = trained_speed_events(&mut pedals, 300);
+    assert!(
+        matches!(events[0], (0, Event::OutsideTrainedSpeed { speed_mps, .. }) if speed_mps == 0.0),
+        "{events:?}"
+    );
+    assert!(
+        matches!(events.get(1), Some((_, Event::InsideTrainedSpeed { speed_mps })) if *speed_mps >= range.min_mps && *speed_mps < range.min_mps + 0.5),
+        "{events:?}"
+    );
+    pedals.restart();
+    assert_eq!(pedals.outside_trained_speed(), None);
+}

@@ -1,5 +1,6 @@
 //! The numbers over the scene: speed, lap time, cone hits, mode, authority,
-//! and the session state banner.
+//! the session state banner, and a warning while the car is outside the
+//! speeds the expert was trained on (the server says when: `untrained_speed`).
 
 import type { Mode, SessionSettings } from '../../api/types';
 import { h } from '../../lib/dom';
@@ -18,6 +19,8 @@ export class Hud {
   private readonly authorityBar = h('div', { style: 'width:0%' });
   private readonly bannerText = h('span');
   private readonly bannerSub = h('small');
+  /** Shown while the server says the speed is outside the expert's trained speeds. */
+  readonly untrained = h('div', { class: 'untrained-speed', 'data-k': 'untrained-speed', role: 'status', hidden: true });
 
   constructor(mode: string) {
     const cell = (k: string, v: HTMLElement, extra?: HTMLElement) => h('div', null, h('div', { class: 'k' }, k), v, extra);
@@ -28,6 +31,7 @@ export class Hud {
       cell('cones hit', this.cones),
       cell('mode', this.mode),
       cell('authority', this.authority, h('div', { class: 'authority' }, this.authorityBar)),
+      this.untrained,
     );
     this.banner = h('div', { class: 'state-banner' }, this.bannerText, this.bannerSub);
   }
@@ -40,6 +44,13 @@ export class Hud {
     this.cones.style.color = v.cones_hit > 0 ? 'var(--red)' : '';
     this.authority.textContent = fmt(v.authority, 2);
     this.authorityBar.style.width = `${Math.round(Math.max(0, Math.min(1, v.authority)) * 100)}%`;
+  }
+
+  /** The trained speeds while outside them (`null`: inside, or an expert without a range). */
+  setUntrained(range: { min_mps: number; max_mps: number } | null | undefined): void {
+    const text = range ? `expert trained on ${fmt(kmhFromMps(range.min_mps), 0)}–${fmt(kmhFromMps(range.max_mps), 0)} km/h: guidance is not validated at this speed` : '';
+    if (this.untrained.textContent !== text) this.untrained.textContent = text;
+    this.untrained.hidden = !range;
   }
 
   setBanner(text: string | null, sub = ''): void {

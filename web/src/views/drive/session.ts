@@ -214,6 +214,7 @@ export async function sessionView(root: HTMLElement, id: string): Promise<Cleanu
         interp.push(t.time_s, poseOf(t), performance.now());
         onEvents(t.events);
         physical?.guidance(msg.guidance);
+        hud.setUntrained(msg.untrained_speed);
         hud.update({ speed_mps: t.car.speed_mps, speed_command_mps: t.input.speed_command_mps, lap_time_s: msg.lap_time_s, cones_hit: msg.cones_hit, authority: t.authority });
         if (msg.session_state !== sessionState) setState(msg.session_state);
         sound.onFrame(t, msg.cones_hit);
