@@ -3,6 +3,8 @@
 #   models/train/make_model.sh   # demos (Rust) [-> DAgger rounds] -> train (JAX) -> models/expert.onnx -> fixtures
 # Environment overrides:
 #   DATA=out/dataset  MANEUVERS=573  DATASET_SEED=1  LABEL=wanted  SKIP_DATASET=1 (reuse DATA as it is)
+#   COURSES="courses/slalom.json courses/iso3888-1.json …" (default: the built-in slalom alone)
+#   GENERATED=0 (generated courses added)  HELD_OUT= (courses held out for test; default the dataset's)
 #   DAGGER_ROUNDS=0  ROLLOUTS=200  DAGGER_EPOCHS=6  DAGGER_BATCH=32   (interim models, out/dagger_round*.onnx)
 #   EPOCHS=6 BATCH=32 SEED=0 DENSE=64,32  PYTHON=python3  OUT=models/expert.onnx
 # Steps:
@@ -46,7 +48,11 @@ BIN=target/release/drivecoach
 mkdir -p out
 if [ "${SKIP_DATASET:-0}" != "1" ]; then
   rm -rf "$DATA"
-  "$BIN" dataset --out "$DATA" --maneuvers "$MANEUVERS" --seed "$DATASET_SEED" --label "$LABEL"
+  COURSE_ARGS=()
+  for c in ${COURSES:-}; do COURSE_ARGS+=(--course "$c"); done
+  [ "${GENERATED:-0}" = 0 ] || COURSE_ARGS+=(--generated "$GENERATED")
+  [ -z "${HELD_OUT:-}" ] || COURSE_ARGS+=(--held-out-courses "$HELD_OUT")
+  "$BIN" dataset --out "$DATA" --maneuvers "$MANEUVERS" --seed "$DATASET_SEED" --label "$LABEL" "${COURSE_ARGS[@]}"
   for round in $(seq 1 "$DAGGER_ROUNDS"); do
     INTERIM="out/dagger_round$round.onnx"
     "$PY" -m drivecoach_train.train --data "$DATA" --out "$INTERIM" --epochs "$DAGGER_EPOCHS" \
