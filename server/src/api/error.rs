@@ -44,6 +44,10 @@ pub enum ApiError {
     /// The resource's state does not allow this.
     #[error("{0}")]
     Conflict(String),
+    /// An inline course the synthetic experts cannot drive cleanly (who,
+    /// where, at what speed, in words).
+    #[error("{0}")]
+    NotDrivable(String),
     /// Too many live sessions.
     #[error("the server runs its maximum of {0} live sessions")]
     TooManySessions(usize),
@@ -126,6 +130,7 @@ impl ApiError {
             ApiError::BadOrigin(_) => "bad_origin",
             ApiError::NotFound { .. } | ApiError::NoRoute(_) => "not_found",
             ApiError::Conflict(_) => "conflict",
+            ApiError::NotDrivable(_) => "course_not_drivable",
             ApiError::TooManySessions(_) => "too_many_sessions",
             ApiError::QuotaExceeded { .. } => "quota_exceeded",
             ApiError::StoreFull { .. } => "store_full",
@@ -147,6 +152,7 @@ impl ApiError {
             ApiError::NotFound { .. } | ApiError::NoRoute(_) => StatusCode::NOT_FOUND,
             ApiError::Conflict(_) | ApiError::TooManySessions(_) => StatusCode::CONFLICT,
             ApiError::PayloadTooLarge(_) => StatusCode::PAYLOAD_TOO_LARGE,
+            ApiError::NotDrivable(_) => StatusCode::UNPROCESSABLE_ENTITY,
             ApiError::QuotaExceeded { .. } => StatusCode::TOO_MANY_REQUESTS,
             ApiError::StoreFull { .. } => StatusCode::INSUFFICIENT_STORAGE,
             ApiError::MethodNotAllowed { .. } => StatusCode::METHOD_NOT_ALLOWED,

@@ -13,6 +13,7 @@
 
 pub mod auth;
 pub mod config;
+pub mod drivable;
 pub mod error;
 pub mod extract;
 pub mod hub;

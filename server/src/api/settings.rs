@@ -51,7 +51,8 @@ fn builtin_name_schema(_: &mut schemars::SchemaGenerator) -> schemars::Schema {
 }
 
 impl CourseChoice {
-    /// The course and the name it is listed under.
+    /// The course and the name it is listed under. An inline course must
+    /// be valid and drivable by the synthetic experts (`api::drivable`).
     pub fn resolve(choice: Option<&CourseChoice>) -> Result<(Course, String), ApiError> {
         match choice {
             None => Course::default_slalom()
@@ -68,6 +69,7 @@ impl CourseChoice {
             Some(CourseChoice::Inline(c)) => {
                 c.validate()
                     .map_err(|e| ApiError::BadRequest(format!("course: {e}")))?;
+                super::drivable::ensure_drivable(c)?;
                 Ok(((**c).clone(), format!("inline:{}", c.name)))
             }
         }

@@ -1,16 +1,23 @@
-//! `drivecoach course`: print the course JSON Schema, or load and validate a
-//! course file. Wiring only: the model, validation and schema live in
-//! `sim::course`.
+//! `drivecoach course`: print the course JSON Schema, load and check a
+//! course file, or generate one. Wiring only: the model, validation and
+//! schema live in `sim::course`, the drivability check in
+//! `session::drivable`.
 //!
-//! Exit status comes from the caller: `check` on an invalid file returns the
-//! error (every problem listed, with line/column or field path).
+//! `check` validates the file, then has the synthetic experts d1–d4 drive
+//! it at 15, 30, 45 and 60 km/h (`--speeds` to change), two seeds each.
+//! Exit status comes from the caller: an invalid file returns the error
+//! (every problem listed, with line/column or field path); a course the
+//! experts cannot drive cleanly prints each problem (expert, speed, set or
+//! row, where) and returns an error, so the exit status is 1.
 
 use std::io::Write;
 use std::path::PathBuf;
 
 use anyhow::Context;
 
+use crate::session::drivable::{CheckSpeeds, DEFAULT_SEEDS, DEFAULT_SPEEDS_KMH, check};
 use crate::sim::course::generate::{CourseKind, generated};
+use crate::sim::plant::PlantParams;
 use crate::sim::course::{Course, course_schema};
 
 /// Subcommands of `drivecoach course`.
@@ -18,10 +25,18 @@ use crate::sim::course::{Course, course_schema};
 pub enum CourseCmd {
     /// Print the JSON Schema of course files (pretty JSON) to stdout.
     Schema,
-    /// Load and validate a course file; prints "ok: <name>, N cone sets, M cones".
+    /// Load and validate a course file ("ok: <name>, N cone sets, M
+    /// cones"), then check that experts d1–d4 drive it cleanly at each
+    /// speed; exits 1 naming expert, speed and set or row if not.
     Check {
         /// The course file (JSON).
         file: PathBuf,
+        /// Constant speeds to drive it at, km/h, comma-separated.
+        #[arg(long, value_delimiter = ',', default_values_t = DEFAULT_SPEEDS_KMH)]
+        speeds: Vec<f64>,
+        /// Only validate the file; do not drive it.
+        #[arg(long)]
+        no_drive: bool,
     },
     /// Write a course generated from a seed (ranges: `sim::course::generate`).
     Generate {
@@ -67,7 +82,11 @@ pub fn run_to(cmd: CourseCmd, out: &mut impl Write) -> anyhow::Result<()> {
                 None => writeln!(out, "{json}").context("writing the course")?,
             }
         }
-        CourseCmd::Check { file } => {
+        CourseCmd::Check {
+            file,
+            speeds,
+            no_drive,
+        } => {
             let course = Course::load(&file)?;
             writeln!(
                 out,
@@ -77,9 +96,46 @@ pub fn run_to(cmd: CourseCmd, out: &mut impl Write) -> anyhow::Result<()> {
                 course.cone_count()
             )
             .context("writing the check result")?;
+            if !no_drive {
+                drive(&course, speeds, out)?;
+            }
         }
     }
     Ok(())
+}
+
+/// The drivability half of `check`.
+fn drive(course: &Course, speeds_kmh: Vec<f64>, out: &mut impl Write) -> anyhow::Result<()> {
+    if let Some(bad) = speeds_kmh.iter().find(|v| !(v.is_finite() && **v > 0.0)) {
+        anyhow::bail!("--speeds: {bad} is not a speed in km/h");
+    }
+    let list = speeds_kmh
+        .iter()
+        .map(|v| format!("{v}"))
+        .collect::<Vec<_>>()
+        .join(", ");
+    let speeds = CheckSpeeds {
+        speeds_kmh,
+        seeds: DEFAULT_SEEDS,
+    };
+    let verdict = check(course, &PlantParams::default(), &speeds);
+    if verdict.is_drivable() {
+        writeln!(
+            out,
+            "drivable: experts d1-d4 drive it cleanly at {list} km/h ({} runs)",
+            verdict.runs
+        )
+        .context("writing the check result")?;
+        return Ok(());
+    }
+    for line in verdict.describe(course) {
+        writeln!(out, "not drivable: {line}").context("writing the check result")?;
+    }
+    anyhow::bail!(
+        "{}: the synthetic experts cannot drive it cleanly at {list} km/h ({} problems)",
+        course.name,
+        verdict.problems.len()
+    )
 }
 
 #[cfg(test)]
@@ -104,8 +160,17 @@ mod tests {
     #[test]
     fn check_reports_the_shipped_slalom() {
         let file = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../courses/slalom.json");
-        let text = output(CourseCmd::Check { file }).unwrap();
-        assert_eq!(text, "ok: slalom, 3 cone sets, 60 cones\n");
+        let text = output(CourseCmd::Check {
+            file,
+            speeds: DEFAULT_SPEEDS_KMH.to_vec(),
+            no_drive: false,
+        })
+        .unwrap();
+        assert_eq!(
+            text,
+            "ok: slalom, 3 cone sets, 60 cones\n\
+             drivable: experts d1-d4 drive it cleanly at 15, 30, 45, 60 km/h (32 runs)\n"
+        );
     }
 
     #[test]
@@ -114,7 +179,12 @@ mod tests {
         let file = dir.path().join("bad.json");
         let json = crate::sim::course::SLALOM_JSON.replacen("280.0", "10.0", 1);
         std::fs::write(&file, json).unwrap();
-        let e = output(CourseCmd::Check { file }).unwrap_err();
+        let e = output(CourseCmd::Check {
+            file,
+            speeds: DEFAULT_SPEEDS_KMH.to_vec(),
+            no_drive: false,
+        })
+        .unwrap_err();
         let text = format!("{e:#}");
         assert!(text.contains("bad.json: invalid course"), "{text}");
         assert!(text.contains("finish_x_m"), "{text}");

@@ -1,5 +1,6 @@
-//! A human-like driver model: plans a path of polynomial lane changes past
-//! the cone sets and tracks it with a preview controller seen through human
+//! A human-like driver model: plans a path through the course's free
+//! corridor (`expert::route`: a QP over the corridor of `expert::corridor`)
+//! and tracks it with a predictive preview controller seen through human
 //! limitations — reaction delay, intermittent corrections, neuromuscular lag
 //! and motor noise — steering through the simulated wheel with a hand of
 //! finite grip (so the recorded angle is the wheel's, not a commanded number).
@@ -15,11 +16,11 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use super::noise::OuNoise;
-use super::path::{LaneChange, PlannedPath, Polynomial};
+use super::path::{Polynomial, SampledPath};
+use super::route::{self, RouteError};
 use super::{Expert, ExpertError, Observation};
-use crate::sim::course::{Course, PassSide};
+use crate::sim::course::Course;
 use crate::sim::plant::PlantParams;
-use crate::sim::speed_profile::MAX_TRIAL_SPEED_MPS;
 use crate::sim::time::TICK_DT_S;
 use crate::sim::vehicle::GRAVITY_MPS2;
 use crate::sim::wheel::Hand;
@@ -29,15 +30,18 @@ use crate::sim::wheel::Hand;
 pub struct DriverParams {
     /// Identifier ("d1" … "d4", "novice").
     pub name: String,
-    /// Lane-change shape.
+    /// Smoothness: the QP's smoothing length of the curvature rate
+    /// (quintic 2 m, septic 4 m; `expert::route::weights`).
     pub shape: Polynomial,
-    /// Aggression: at low speed the driver starts a lane change this much
-    /// later than the course allows, m (shortening it); the delay shrinks
-    /// linearly to zero at 60 km/h, where every driver uses all the room.
+    /// Aggression: at low speed the driver keeps the previous pass lane
+    /// this far past a set before changing lanes, m; shrinks linearly to
+    /// zero at 60 km/h, where every driver uses all the room.
     pub start_delay_m: f64,
-    /// The lane change ends this far before the front bumper reaches a set, m.
+    /// The driver is in the next pass lane this far before a set, m (at
+    /// low speed; shrinks to zero at 60 km/h like `start_delay_m`).
     pub lead_m: f64,
-    /// Gap kept between the car's side and a set's edge when passing, m.
+    /// Gap kept between the car's side and cones when passing, m (less
+    /// where a lane is barely wider than the car).
     pub clearance_m: f64,
     /// Preview time: the driver aims at the path this far ahead, s.
     pub preview_time_s: f64,
@@ -57,10 +61,20 @@ pub struct DriverParams {
     pub motor_noise_time_s: f64,
     /// How much of the aligning torque the driver anticipates (0 none, 1 all).
     pub torque_compensation: f64,
+    /// How much of its own delays (reaction, arm lag, half a hold) the
+    /// driver predicts the car's motion over before judging the error
+    /// (0: judges the car where it is; 1: where it will be when the
+    /// command acts). Experts predict; the novice hardly does.
+    #[serde(default = "full_prediction")]
+    pub prediction: f64,
     /// Grip stiffness, N·m/rad.
     pub grip_stiffness_nm_per_rad: f64,
     /// Grip damping, N·m·s/rad.
     pub grip_damping_nms_per_rad: f64,
+}
+
+fn full_prediction() -> f64 {
+    1.0
 }
 
 /// Weight of the heading error in the previewed error: 1 is plain pure
@@ -68,20 +82,19 @@ pub struct DriverParams {
 /// driver's own delays bring back to a lightly damped, human-looking response.
 const HEADING_WEIGHT: f64 = 1.4;
 
+/// Largest share of μ·g a driver steers for: above it the tyres saturate
+/// and steering more only scrubs.
+const STEER_LIMIT_SHARE: f64 = 0.95;
+
 /// Time the car takes to turn a steering input into lateral motion, which
 /// an experienced driver has learned to steer ahead of, s.
 const VEHICLE_RESPONSE_S: f64 = 0.25;
 
-/// The lateral target for passing `set` given the driver's clearance.
-fn pass_lane_y(course: &Course, set: usize, half_width_m: f64, clearance_m: f64) -> f64 {
-    course
-        .cone_sets
-        .get(set)
-        .map_or(course.start.y_m, |s| match s.pass {
-            PassSide::Left => s.y_max_m + half_width_m + clearance_m + course.cone_radius_m,
-            PassSide::Right => s.y_min_m - half_width_m - clearance_m - course.cone_radius_m,
-        })
-}
+/// A driver re-plans when the speed has grown by more than this factor
+/// since its plan: the plan's curvature bound was for the slower speed. A
+/// slower car can still drive a faster plan, so slowing down does not
+/// re-plan.
+const REPLAN_SPEED_FACTOR: f64 = 1.1;
 
 /// The synthetic driver.
 #[derive(Debug, Clone)]
@@ -89,7 +102,12 @@ pub struct HumanDriver {
     params: DriverParams,
     seed: u64,
     rng: ChaCha8Rng,
-    path: PlannedPath,
+    path: SampledPath,
+    /// The speed the current plan was made for, m/s (`None`: no plan yet).
+    planned_for_mps: Option<f64>,
+    /// Why the last plan failed, if it did (the driver then keeps the plan
+    /// it had, or drives straight on if it had none).
+    plan_error: Option<RouteError>,
     delay: VecDeque<f64>,
     held_rad: f64,
     ticks_since_correction: u32,
@@ -133,7 +151,9 @@ impl HumanDriver {
             params,
             seed,
             rng: ChaCha8Rng::seed_from_u64(seed),
-            path: PlannedPath::default(),
+            path: SampledPath::default(),
+            planned_for_mps: None,
+            plan_error: None,
             delay: VecDeque::new(),
             held_rad: 0.0,
             ticks_since_correction: 0,
@@ -163,108 +183,94 @@ impl HumanDriver {
     }
 
     /// The path planned so far.
-    pub fn path(&self) -> &PlannedPath {
+    pub fn path(&self) -> &SampledPath {
         &self.path
     }
 
-    /// How far ahead the driver's plan must be fixed: what the preview and
-    /// the anticipation look at, m.
-    fn commitment_m(&self, speed_mps: f64) -> f64 {
-        let p = &self.params;
-        (speed_mps * p.preview_time_s).max(p.min_preview_m)
-            + speed_mps
-                * (p.reaction_delay_s
-                    + p.neuromuscular_lag_s
-                    + p.correction_interval_s
-                    + VEHICLE_RESPONSE_S)
+    /// Why the driver's last plan failed, if it did.
+    pub fn plan_error(&self) -> Option<&RouteError> {
+        self.plan_error.as_ref()
     }
 
-    /// Keep the plan current: the lane change for set 0 is planned at the
-    /// start, the one for set i once the car is alongside set i − 1; until
-    /// the car's look-ahead reaches a planned lane change, its length is
-    /// re-fitted to the current speed (a driver who sped up starts earlier).
-    fn plan(&mut self, course: &Course, plant: &PlantParams, x_m: f64, speed_mps: f64) {
-        let commit_x = x_m + self.commitment_m(speed_mps);
-        // A re-fit may not move the start behind what the driver already
-        // looks at; a first plan may (the driver saw the course beforehand).
-        let refit = self
-            .path
-            .changes
-            .last()
-            .is_some_and(|c| commit_x < c.x_start_m);
-        if refit {
-            self.path.changes.pop();
-        }
-        let v = &plant.vehicle;
-        let i = self.path.changes.len();
-        let Some(set) = course.cone_sets.get(i) else {
-            return;
-        };
-        let window_start = match i.checked_sub(1).and_then(|p| course.cone_sets.get(p)) {
-            Some(prev) if x_m < prev.x_start_m => return,
-            Some(prev) => {
-                prev.x_end_m + (v.length_m - v.front_bumper_ahead_m()) + course.cone_radius_m + 0.5
+    /// Keep the plan current: plan the whole course at the first tick (the
+    /// driver walked it beforehand) for the speed it is driven at; re-plan
+    /// from where the plan has got to when the car has become faster than
+    /// the plan was made for.
+    fn plan(&mut self, course: &Course, plant: &PlantParams, car: &crate::sim::vehicle::VehicleState) {
+        let speed = car.speed_mps;
+        let from = match self.planned_for_mps {
+            None => route::From {
+                x_m: car.x_m,
+                y_m: car.y_m,
+                slope: car.heading_rad.tan(),
+            },
+            Some(v) if speed > v * REPLAN_SPEED_FACTOR => {
+                let p = self.path.at(car.x_m);
+                route::From {
+                    x_m: car.x_m,
+                    y_m: p.y_m,
+                    slope: p.slope,
+                }
             }
-            None => course.start.x_m + 5.0,
+            Some(_) => return,
         };
-        let half_width = v.width_m / 2.0;
-        let y_from = self
-            .path
-            .changes
-            .last()
-            .map_or(course.start.y_m, |c| c.y_to_m);
-        let y_to = pass_lane_y(course, i, half_width, self.params.clearance_m);
-        let x_end =
-            set.x_start_m - v.front_bumper_ahead_m() - course.cone_radius_m - self.params.lead_m;
-        let slowness = (1.0 - speed_mps / MAX_TRIAL_SPEED_MPS).clamp(0.0, 1.0);
-        let earliest = if refit {
-            window_start.max(commit_x.min(x_end - 1.0))
-        } else {
-            window_start
-        };
-        let start = (window_start + self.params.start_delay_m * slowness).max(earliest);
-        let length = (x_end - start).max(1.0);
-        self.path.changes.push(LaneChange {
-            x_start_m: x_end - length,
-            x_end_m: x_end,
-            y_from_m: y_from,
-            y_to_m: y_to,
-            shape: self.params.shape,
-        });
+        let first = self.planned_for_mps.is_none();
+        self.planned_for_mps = Some(speed);
+        match route::plan(course, &plant.vehicle, &self.params, from, speed) {
+            Ok(path) => {
+                self.path = path;
+                self.plan_error = None;
+            }
+            Err(e) => {
+                if first {
+                    self.path = SampledPath::straight(car.y_m);
+                }
+                self.plan_error = Some(e);
+            }
+        }
     }
 
     /// The wheel angle the driver perceives as right now (before delay, hold, lag).
     ///
-    /// Preview control: the lateral error the car would have `preview`
-    /// metres ahead if it kept its course angle, closed with the pure-pursuit
-    /// curvature 2e/d², plus the path's own curvature where the car will be
-    /// once the driver's delays have passed (anticipation).
+    /// Preview control on a predicted state: the driver first carries the
+    /// car forward over `prediction` × its own delays (reaction, arm lag,
+    /// half a hold) along its current course angle and path curvature —
+    /// where the car will be when this command takes effect — then takes
+    /// the lateral error the car would have `preview` metres further on if
+    /// it kept that course angle, closed with the pure-pursuit curvature
+    /// 2e/d², plus the plan's own curvature where the car will be once the
+    /// car has responded (feedforward of the planned curvature). The
+    /// curvature becomes a wheel angle through the steady-state steering
+    /// of the car (wheelbase plus understeer).
     fn preview_angle_rad(&self, obs: &Observation<'_>) -> f64 {
         let car = &obs.state.car;
         let v = &obs.params.vehicle;
+        let p = &self.params;
         let speed = car.speed_mps.max(0.5);
-        let preview = (speed * self.params.preview_time_s).max(self.params.min_preview_m);
-        let here = self.path.at(car.x_m);
+        let preview = (speed * p.preview_time_s).max(p.min_preview_m);
+        let delays_s = p.reaction_delay_s + p.neuromuscular_lag_s + 0.5 * p.correction_interval_s;
+        let ahead_m = speed * delays_s * p.prediction.clamp(0.0, 1.0);
         let course_angle = car.heading_rad + (car.lateral_velocity_mps / speed).atan();
-        let error = (here.y_m - car.y_m)
-            + HEADING_WEIGHT * preview * (here.slope.atan() - course_angle).tan();
-        let anticipation_m = speed
-            * (self.params.reaction_delay_s
-                + self.params.neuromuscular_lag_s
-                + 0.5 * self.params.correction_interval_s
-                + VEHICLE_RESPONSE_S);
+        let car_curvature = car.yaw_rate_radps / speed;
+        let x_m = car.x_m + ahead_m * course_angle.cos();
+        let y_m = car.y_m + ahead_m * course_angle.sin() + 0.5 * car_curvature * ahead_m * ahead_m;
+        let angle = course_angle + car_curvature * ahead_m;
+        let here = self.path.at(x_m);
+        let error = (here.y_m - y_m) + HEADING_WEIGHT * preview * (here.slope.atan() - angle).tan();
+        let anticipation_m = speed * (delays_s + VEHICLE_RESPONSE_S);
         let feedforward = self.path.at(car.x_m + anticipation_m).curvature_per_m;
         let curvature = feedforward + 2.0 * error / (preview * preview);
         let road_wheel =
             (v.wheelbase_m() + v.understeer_gradient_rad_per_mps2() * speed * speed) * curvature;
-        let max_road = (v.friction_coeff * GRAVITY_MPS2 * 0.8 / (speed * speed)) * v.wheelbase_m();
+        let max_road =
+            (v.friction_coeff * GRAVITY_MPS2 * STEER_LIMIT_SHARE / (speed * speed)) * v.wheelbase_m();
         road_wheel.clamp(-max_road.max(0.05), max_road.max(0.05)) * v.steering_ratio
     }
 
     /// One tick of the driver: the hand it puts on the wheel.
     pub fn act(&mut self, obs: &Observation<'_>) -> Hand {
         let car = &obs.state.car;
-        self.plan(obs.course, obs.params, car.x_m, car.speed_mps);
+        self.plan(obs.course, obs.params, car);
         if !self.started {
             self.started = true;
             self.hand_rad = obs.state.wheel.angle_rad;

@@ -2,14 +2,18 @@
 //!
 //! Owns the paper's features (`features`), the [`Expert`] trait, the
 //! synthetic human drivers that stand in for the paper's expert recordings
-//! (`driver`, `path`, `styles`) and the CNN expert run with tract (`cnn`).
+//! (`driver`, `styles`; their planning in `corridor`, `planner`, `route`,
+//! `path`) and the CNN expert run with tract (`cnn`).
 //! Must not do I/O beyond loading a model file, nor know about sessions.
 
 pub mod cnn;
 pub mod driver;
 pub mod features;
+pub mod corridor;
 pub mod noise;
 pub mod path;
+pub mod planner;
+pub mod route;
 pub mod styles;
 
 use crate::sim::course::Course;

@@ -1,10 +1,13 @@
-//! Planned paths of the synthetic drivers: a lateral position y(x) made of
-//! straight segments joined by polynomial lane changes.
+//! Planned paths of the synthetic drivers: a lateral position y(x) sampled
+//! on the planner's stations ([`SampledPath`]), and the lane-change shapes
+//! ([`Polynomial`]) that name a driver's smoothness.
 //!
-//! A lane change from y₀ to y₁ over [x_a, x_b] follows y₀ + (y₁ − y₀)·s(u),
-//! u = (x − x_a)/(x_b − x_a), with s the quintic 10u³ − 15u⁴ + 6u⁵ (zero
-//! slope and curvature at both ends) or the septic 35u⁴ − 84u⁵ + 70u⁶ − 20u⁷
-//! (zero jerk too; smoother at the ends, steeper in the middle). Pure.
+//! The shapes: a lane change from y₀ to y₁ over [x_a, x_b] along
+//! y₀ + (y₁ − y₀)·s(u), u = (x − x_a)/(x_b − x_a), with s the quintic
+//! 10u³ − 15u⁴ + 6u⁵ (zero slope and curvature at both ends) or the septic
+//! 35u⁴ − 84u⁵ + 70u⁶ − 20u⁷ (zero jerk too). The planner no longer draws
+//! these curves; a driver's shape chooses how much its QP weighs the
+//! curvature rate (`expert::styles`). Pure.
 
 use serde::{Deserialize, Serialize};
 
@@ -55,30 +58,6 @@ impl Polynomial {
     }
 }
 
-/// One planned lane change.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct LaneChange {
-    /// Where it begins, m.
-    pub x_start_m: f64,
-    /// Where it ends, m.
-    pub x_end_m: f64,
-    /// Lateral position before, m.
-    pub y_from_m: f64,
-    /// Lateral position after, m.
-    pub y_to_m: f64,
-    /// Shape.
-    pub shape: Polynomial,
-}
-
-/// A planned path: the start lateral position and lane changes in x order.
-#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
-pub struct PlannedPath {
-    /// Lateral position before the first lane change, m.
-    pub y_initial_m: f64,
-    /// Lane changes, non-overlapping, in x order.
-    pub changes: Vec<LaneChange>,
-}
-
 /// Path point: lateral position, slope dy/dx and curvature (of the graph).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PathPoint {
@@ -90,32 +69,106 @@ pub struct PathPoint {
     pub curvature_per_m: f64,
 }
 
-impl PlannedPath {
+/// A planned path sampled at stations `x0 + k·h` (the planner's output):
+/// y between stations is the cubic Hermite interpolant of the samples and
+/// their central-difference slopes; slope and curvature are interpolated
+/// linearly. Before the first station and past the last the path goes on
+/// straight along its end slope.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct SampledPath {
+    x0_m: f64,
+    h_m: f64,
+    y_m: Vec<f64>,
+    slope: Vec<f64>,
+    curvature_per_m: Vec<f64>,
+}
+
+impl SampledPath {
+    /// The path through `y_m[k]` at `x0_m + k·h_m` (`h_m` > 0).
+    pub fn new(x0_m: f64, h_m: f64, y_m: Vec<f64>) -> Self {
+        let n = y_m.len();
+        let at = |k: usize| y_m.get(k).copied().unwrap_or(0.0);
+        let slope: Vec<f64> = (0..n)
+            .map(|k| match k {
+                _ if n < 2 => 0.0,
+                0 => (at(1) - at(0)) / h_m,
+                k if k + 1 == n => (at(k) - at(k - 1)) / h_m,
+                k => (at(k + 1) - at(k - 1)) / (2.0 * h_m),
+            })
+            .collect();
+        let curvature_per_m = (0..n)
+            .map(|k| {
+                if k == 0 || k + 1 >= n {
+                    return 0.0;
+                }
+                let y2 = (at(k - 1) - 2.0 * at(k) + at(k + 1)) / (h_m * h_m);
+                let s = slope[k];
+                y2 / (1.0 + s * s).powf(1.5)
+            })
+            .collect();
+        Self {
+            x0_m,
+            h_m,
+            y_m,
+            slope,
+            curvature_per_m,
+        }
+    }
+
+    /// A straight path at `y_m` (before any plan exists).
+    pub fn straight(y_m: f64) -> Self {
+        Self::new(0.0, 1.0, vec![y_m, y_m])
+    }
+
+    /// The samples: (x, y) of each station.
+    pub fn samples(&self) -> impl Iterator<Item = (f64, f64)> + '_ {
+        self.y_m
+            .iter()
+            .enumerate()
+            .map(|(k, &y)| (self.x0_m + k as f64 * self.h_m, y))
+    }
+
+    /// Where the samples end, m.
+    pub fn x_end_m(&self) -> f64 {
+        self.x0_m + self.y_m.len().saturating_sub(1) as f64 * self.h_m
+    }
+
     /// The path at `x_m`.
     pub fn at(&self, x_m: f64) -> PathPoint {
-        let mut y = self.y_initial_m;
-        for c in &self.changes {
-            if x_m < c.x_start_m {
-                break;
-            }
-            let len = (c.x_end_m - c.x_start_m).max(f64::EPSILON);
-            let (s, ds, dds) = c.shape.eval((x_m - c.x_start_m) / len);
-            let h = c.y_to_m - c.y_from_m;
-            if x_m < c.x_end_m {
-                let slope = h * ds / len;
-                let y2 = h * dds / (len * len);
-                return PathPoint {
-                    y_m: c.y_from_m + h * s,
-                    slope,
-                    curvature_per_m: y2 / (1.0 + slope * slope).powf(1.5),
-                };
-            }
-            y = c.y_to_m;
+        let n = self.y_m.len();
+        let (Some(&y_first), Some(&y_last)) = (self.y_m.first(), self.y_m.last()) else {
+            return PathPoint {
+                y_m: 0.0,
+                slope: 0.0,
+                curvature_per_m: 0.0,
+            };
+        };
+        let u = (x_m - self.x0_m) / self.h_m;
+        let straight = |y: f64, s: f64, dx: f64| PathPoint {
+            y_m: y + s * dx,
+            slope: s,
+            curvature_per_m: 0.0,
+        };
+        if u <= 0.0 || n < 2 {
+            return straight(y_first, self.slope[0], x_m - self.x0_m);
         }
+        if u >= (n - 1) as f64 {
+            return straight(y_last, self.slope[n - 1], x_m - self.x_end_m());
+        }
+        let k = (u.floor() as usize).min(n - 2);
+        let t = u - k as f64;
+        let (y0, y1) = (self.y_m[k], self.y_m[k + 1]);
+        let (m0, m1) = (self.slope[k] * self.h_m, self.slope[k + 1] * self.h_m);
+        let (t2, t3) = (t * t, t * t * t);
+        let y = (2.0 * t3 - 3.0 * t2 + 1.0) * y0
+            + (t3 - 2.0 * t2 + t) * m0
+            + (-2.0 * t3 + 3.0 * t2) * y1
+            + (t3 - t2) * m1;
+        let lerp = |v: &[f64]| v[k] + t * (v[k + 1] - v[k]);
         PathPoint {
             y_m: y,
-            slope: 0.0,
-            curvature_per_m: 0.0,
+            slope: lerp(&self.slope),
+            curvature_per_m: lerp(&self.curvature_per_m),
         }
     }
 }
@@ -148,26 +201,18 @@ mod tests {
     }
 
     #[test]
-    fn path_is_piecewise() {
-        let path = PlannedPath {
-            y_initial_m: 0.0,
-            changes: vec![LaneChange {
-                x_start_m: 10.0,
-                x_end_m: 50.0,
-                y_from_m: 0.0,
-                y_to_m: 3.5,
-                shape: Polynomial::Quintic,
-            }],
-        };
-        assert_eq!(path.at(5.0).y_m, 0.0);
-        assert!((path.at(30.0).y_m - 1.75).abs() < 1e-12);
-        assert_eq!(path.at(60.0).y_m, 3.5);
-        // Peak y'' = 5.7735·3.5/40² at u = 0.5 − 1/(2√3), where the slope is
-        // 30u²(1−u)²·3.5/40; curvature = y''/(1 + y'²)^1.5.
-        let u = 0.5 - 1.0 / (2.0 * 3f64.sqrt());
-        let slope = 30.0 * u * u * (1.0 - u) * (1.0 - u) * 3.5 / 40.0;
-        let expected = 5.773_502_7 * 3.5 / 1600.0 / (1.0 + slope * slope).powf(1.5);
-        let k = path.at(10.0 + 40.0 * u).curvature_per_m;
-        assert!((k - expected).abs() < 1e-7, "{k} vs {expected}");
+    fn sampled_path_interpolates_a_parabola() {
+        // y = 0.01·x² sampled every 0.5 m: slope 0.02·x, y'' = 0.02.
+        let y: Vec<f64> = (0..41).map(|k| 0.01 * (0.5 * k as f64).powi(2)).collect();
+        let path = SampledPath::new(0.0, 0.5, y);
+        let p = path.at(7.25);
+        assert!((p.y_m - 0.01 * 7.25 * 7.25).abs() < 1e-3, "{}", p.y_m);
+        assert!((p.slope - 0.145).abs() < 1e-9, "{}", p.slope);
+        let expected = 0.02 / (1.0 + 0.145f64 * 0.145).powf(1.5);
+        assert!((p.curvature_per_m - expected).abs() < 1e-4);
+        // Straight on past the end, along the end slope.
+        let end = path.at(25.0);
+        assert!((end.slope - path.at(20.0).slope).abs() < 1e-12);
+        assert_eq!(end.curvature_per_m, 0.0);
     }
 }

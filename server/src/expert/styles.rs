@@ -10,10 +10,14 @@
 //! | d4 | sporty, tight | septic | 10 m | 3.0 m | 0.70 m | 1.00 s | 0.15 s | 0.10 s | 0.11 s | 0.5° |
 //! | novice | hesitant | quintic | 20 m | 0.5 m | 0.40 m | 0.90 s | 0.25 s | 0.20 s | 0.15 s | 1.5° |
 //!
-//! Paths are spatial: a lane change runs from where the course first allows
-//! it (behind the previous set) to `lead` before the next set, started later
-//! by the driver's `start_delay_m` at low speed (aggression; see
-//! `DriverParams::start_delay_m`).
+//! Paths are planned through the course's free corridor (`expert::route`):
+//! `clearance` is the margin kept from cones; at low speed the driver keeps
+//! the previous pass lane `start delay` past a set and reaches the next
+//! one `lead` before it (how late it commits; both shrink to zero at
+//! 60 km/h); `shape` names the QP's smoothing length (quintic 2 m, septic
+//! 4 m: the septic driver smooths its curvature rate more). Experts
+//! predict the car's motion over their own delays (`prediction` 1); the
+//! novice does not (0).
 //!
 //! Delays and lags are in the range reported for drivers in lane changes
 //! (reaction 0.1–0.2 s, neuromuscular time constant ≈ 0.1 s); the novice has
@@ -57,6 +61,7 @@ fn driver(
         motor_noise_rad: motor_noise_deg.to_radians(),
         motor_noise_time_s: 0.4,
         torque_compensation: 0.9,
+        prediction: 1.0,
         grip_stiffness_nm_per_rad: 12.0,
         grip_damping_nms_per_rad: 0.5,
     }
@@ -121,6 +126,7 @@ pub fn novice() -> DriverParams {
     DriverParams {
         correction_threshold_rad: 8f64.to_radians(),
         torque_compensation: 0.3,
+        prediction: 0.0,
         grip_stiffness_nm_per_rad: 6.0,
         grip_damping_nms_per_rad: 0.3,
         ..driver(

@@ -9,6 +9,7 @@
 //! - `machine`: the live lifecycle — commands and ticks in, outputs out
 //! - `batch`: the executor of every batch of trials
 //! - `verdict`: pass/fail with reasons, assistance, the score
+//! - `drivable`: can the synthetic experts drive a course cleanly
 //! - `run`, `metrics`, `messages`, `watchdog`
 //!
 //! Nothing here does I/O: recording, transport and scheduling are the
@@ -17,6 +18,7 @@
 
 pub mod batch;
 pub mod choice;
+pub mod drivable;
 pub mod live;
 pub mod machine;
 pub mod messages;

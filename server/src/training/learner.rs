@@ -202,6 +202,7 @@ impl LearnerModel {
             neuromuscular_lag_s: mix(n.neuromuscular_lag_s, e.neuromuscular_lag_s),
             motor_noise_rad: mix(n.motor_noise_rad, e.motor_noise_rad),
             motor_noise_time_s: mix(n.motor_noise_time_s, e.motor_noise_time_s),
+            prediction: mix(n.prediction, e.prediction),
             torque_compensation: mix(n.torque_compensation, e.torque_compensation)
                 * (1.0 - self.reliance_compensation * r),
             grip_stiffness_nm_per_rad: mix(

@@ -1,0 +1,150 @@
+//! What a synthetic driver plans for a course at a speed: its style turned
+//! into a corridor and a QP request (`expert::corridor`, `expert::planner`),
+//! with the fallbacks a driver has when its preferred line does not fit.
+//!
+//! Style, at low speed: the driver commits late — keeps the previous pass
+//! lane `start_delay_m` past a set, and reaches the next one `lead_m`
+//! before it (each set's area is lengthened by these, at most a third of
+//! the gap to its neighbour). Both shrink linearly to zero at 60 km/h,
+//! where every driver uses all the room. It keeps `clearance_m` from cones
+//! (less where a lane is barely wider than the car: `Corridor::with_margin`).
+//!
+//! If that plan is infeasible, the driver drops the late commitment, then
+//! halves its clearance, then keeps none; only if the bare corridor admits
+//! no path is the course undrivable at that speed ([`RouteError`], with the
+//! planner's [`Diagnosis`]).
+//!
+//! Pure: no I/O, no randomness.
+
+use super::corridor::{CarShape, Corridor};
+use super::driver::DriverParams;
+use super::path::{Polynomial, SampledPath};
+use super::planner::{self, Diagnosis, LATERAL_ACCEL_SHARE, Request, Weights};
+use crate::sim::course::Course;
+use crate::sim::speed_profile::MAX_TRIAL_SPEED_MPS;
+use crate::sim::vehicle::{GRAVITY_MPS2, VehicleParams};
+
+/// Largest curvature any plan asks for, 1/m (radius 8 m): well inside the
+/// steering lock (28° of road wheel on a 2.7 m wheelbase is ≈ 0.2/m), so
+/// a slow driver still has steering to correct with.
+pub const MAX_PLAN_CURVATURE_PER_M: f64 = 0.125;
+
+/// Planning never assumes a speed below this, m/s.
+const MIN_PLAN_SPEED_MPS: f64 = 3.0;
+
+/// Share of the gap to a neighbouring set that a late commitment may take.
+const MAX_COMMIT_SHARE: f64 = 1.0 / 3.0;
+
+/// How far past the finish line the plan reaches, m: the car's rear is
+/// still alongside the last cones when its centre crosses the line.
+const PAST_FINISH_M: f64 = 10.0;
+
+/// The largest curvature a plan for `speed_mps` may have.
+pub fn curvature_limit_per_m(vehicle: &VehicleParams, speed_mps: f64) -> f64 {
+    let v = speed_mps.max(MIN_PLAN_SPEED_MPS);
+    (LATERAL_ACCEL_SHARE * vehicle.friction_coeff * GRAVITY_MPS2 / (v * v))
+        .min(MAX_PLAN_CURVATURE_PER_M)
+}
+
+/// The QP's weights for a driver: its shape names its smoothing length.
+pub fn weights(params: &DriverParams) -> Weights {
+    Weights {
+        smoothing_m: match params.shape {
+            Polynomial::Quintic => 2.0,
+            Polynomial::Septic => 4.0,
+        },
+        centre: 2e-4 * params.clearance_m.max(0.0),
+    }
+}
+
+/// Where a plan starts.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct From {
+    /// x of the car's centre of gravity, m.
+    pub x_m: f64,
+    /// Its y, m.
+    pub y_m: f64,
+    /// The path's slope there.
+    pub slope: f64,
+}
+
+/// Why a driver has no plan.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RouteError {
+    /// The speed the plan was for, m/s.
+    pub speed_mps: f64,
+    /// The curvature bound at that speed, 1/m.
+    pub curvature_max_per_m: f64,
+    /// What the bare corridor lacks.
+    pub diagnosis: Diagnosis,
+}
+
+/// `course` with each set's area lengthened by the driver's commitment.
+fn committed(course: &Course, lead_m: f64, hold_m: f64) -> Course {
+    let mut c = course.clone();
+    let n = c.cone_sets.len();
+    let spans: Vec<(f64, f64)> = c
+        .cone_sets
+        .iter()
+        .map(|s| (s.x_start_m, s.x_end_m))
+        .collect();
+    for (i, s) in c.cone_sets.iter_mut().enumerate() {
+        let before = match i.checked_sub(1) {
+            Some(p) => spans[i].0 - spans[p].1,
+            None => spans[i].0 - course.start.x_m,
+        };
+        let after = if i + 1 < n {
+            spans[i + 1].0 - spans[i].1
+        } else {
+            0.0
+        };
+        s.x_start_m -= lead_m.min(MAX_COMMIT_SHARE * before.max(0.0));
+        s.x_end_m += hold_m.min(MAX_COMMIT_SHARE * after.max(0.0));
+    }
+    c
+}
+
+/// The path `params` plans on `course` from `from` at `speed_mps`.
+pub fn plan(
+    course: &Course,
+    vehicle: &VehicleParams,
+    params: &DriverParams,
+    from: From,
+    speed_mps: f64,
+) -> Result<SampledPath, RouteError> {
+    let shape = CarShape::of(vehicle);
+    let x_to = course.finish_x_m + PAST_FINISH_M;
+    let kappa = curvature_limit_per_m(vehicle, speed_mps);
+    let request = Request {
+        y_start_m: from.y_m,
+        slope_start: from.slope,
+        curvature_max_per_m: kappa,
+        weights: weights(params),
+    };
+    let slowness = (1.0 - speed_mps / MAX_TRIAL_SPEED_MPS).clamp(0.0, 1.0);
+    let lead = params.lead_m.max(0.0) * slowness;
+    let hold = params.start_delay_m.max(0.0) * slowness;
+    let clearance = params.clearance_m.max(0.0);
+    let attempts = [
+        (lead, hold, clearance),
+        (0.0, 0.0, clearance),
+        (0.0, 0.0, 0.5 * clearance),
+        (0.0, 0.0, 0.0),
+    ];
+    let bare = Corridor::new(course, &shape, from.x_m, x_to, from.y_m);
+    for (lead, hold, margin) in attempts {
+        let corridor = if lead > 0.0 || hold > 0.0 {
+            Corridor::new(&committed(course, lead, hold), &shape, from.x_m, x_to, from.y_m)
+        } else {
+            bare.clone()
+        };
+        if let Ok(path) = planner::plan(&corridor.with_margin(margin), &request) {
+            return Ok(path);
+        }
+    }
+    Err(RouteError {
+        speed_mps,
+        curvature_max_per_m: kappa,
+        diagnosis: planner::diagnose(&bare, &request),
+    })
+}
