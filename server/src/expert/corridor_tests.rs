@@ -137,9 +137,8 @@ fn a_row_on_the_far_side_of_the_set_is_passed_on_the_near_side() {
     // The row moved to y = −3 (below the set): it bounds from below, and
     // the set's own bound is the tighter one.
     let mut course = small_course();
-    for y in [&mut course.boundary_cones[0].y_start_m, &mut course.boundary_cones[0].y_end_m] {
-        *y = -3.0;
-    }
+    let row = &mut course.boundary_cones[0];
+    (row.y_start_m, row.y_end_m) = (-3.0, -3.0);
     let shape = CarShape::of(&VehicleParams::default());
     let c = Corridor::new(&course, &shape, 0.0, 60.0, 0.0);
     let st = station(&c, 25.0);

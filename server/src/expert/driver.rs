@@ -86,9 +86,19 @@ const HEADING_WEIGHT: f64 = 1.4;
 /// and steering more only scrubs.
 const STEER_LIMIT_SHARE: f64 = 0.95;
 
-/// Time the car takes to turn a steering input into lateral motion, which
-/// an experienced driver has learned to steer ahead of, s.
-const VEHICLE_RESPONSE_S: f64 = 0.25;
+/// Time the car takes to turn a steering input into curvature, which an
+/// experienced driver has learned to steer ahead of, s. Measured: 0.25 s
+/// (the value before the corridor planner) turned every driver in too
+/// early on the ISO 3888 lanes; 0.05 s left them on the plan
+/// (docs/experts.md).
+const VEHICLE_RESPONSE_S: f64 = 0.05;
+
+/// Share of its own delays (reaction, arm lag, half a hold) the driver
+/// feeds the planned curvature forward over: the arm's lag is first order,
+/// so a command is mostly in force before a full lag has passed, and
+/// anticipating all of it steers early (measured: 0.8 against 1.0 on the
+/// ISO 3888 courses, docs/experts.md).
+const ANTICIPATION_SHARE: f64 = 0.8;
 
 /// A driver re-plans when the speed has grown by more than this factor
 /// since its plan: the plan's curvature bound was for the slower speed. A
@@ -257,7 +267,7 @@ impl HumanDriver {
         let angle = course_angle + car_curvature * ahead_m;
         let here = self.path.at(x_m);
         let error = (here.y_m - y_m) + HEADING_WEIGHT * preview * (here.slope.atan() - angle).tan();
-        let anticipation_m = speed * (delays_s + VEHICLE_RESPONSE_S);
+        let anticipation_m = speed * (ANTICIPATION_SHARE * delays_s + VEHICLE_RESPONSE_S);
         let feedforward = self.path.at(car.x_m + anticipation_m).curvature_per_m;
         let curvature = feedforward + 2.0 * error / (preview * preview);
         let road_wheel =
