@@ -63,9 +63,8 @@ pub fn ensure_drivable(course: &Course) -> Result<(), ApiError> {
     let answer = match known {
         Some(a) => a,
         None => {
-            let multi = tokio::runtime::Handle::try_current().is_ok_and(|h| {
-                h.runtime_flavor() == tokio::runtime::RuntimeFlavor::MultiThread
-            });
+            let multi = tokio::runtime::Handle::try_current()
+                .is_ok_and(|h| h.runtime_flavor() == tokio::runtime::RuntimeFlavor::MultiThread);
             let a = if multi {
                 tokio::task::block_in_place(|| verdict(course))
             } else {

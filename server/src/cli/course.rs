@@ -17,8 +17,8 @@ use anyhow::Context;
 
 use crate::session::drivable::{CheckSpeeds, DEFAULT_SEEDS, DEFAULT_SPEEDS_KMH, check};
 use crate::sim::course::generate::{CourseKind, generated};
-use crate::sim::plant::PlantParams;
 use crate::sim::course::{Course, course_schema};
+use crate::sim::plant::PlantParams;
 
 /// Subcommands of `drivecoach course`.
 #[derive(Debug, clap::Subcommand)]

@@ -145,14 +145,8 @@ impl Station {
     /// The bound that is tightest at `slope` on each side.
     pub fn binding(&self, slope: f64) -> (Option<&Bound>, Option<&Bound>) {
         let key = |b: &&Bound| b.at_slope(slope);
-        let lo = self
-            .lower
-            .iter()
-            .max_by(|a, b| key(a).total_cmp(&key(b)));
-        let hi = self
-            .upper
-            .iter()
-            .min_by(|a, b| key(a).total_cmp(&key(b)));
+        let lo = self.lower.iter().max_by(|a, b| key(a).total_cmp(&key(b)));
+        let hi = self.upper.iter().min_by(|a, b| key(a).total_cmp(&key(b)));
         (lo, hi)
     }
 }

@@ -206,7 +206,12 @@ impl HumanDriver {
     /// driver walked it beforehand) for the speed it is driven at; re-plan
     /// from where the plan has got to when the car has become faster than
     /// the plan was made for.
-    fn plan(&mut self, course: &Course, plant: &PlantParams, car: &crate::sim::vehicle::VehicleState) {
+    fn plan(
+        &mut self,
+        course: &Course,
+        plant: &PlantParams,
+        car: &crate::sim::vehicle::VehicleState,
+    ) {
         let speed = car.speed_mps;
         let from = match self.planned_for_mps {
             None => route::From {
@@ -272,8 +277,8 @@ impl HumanDriver {
         let curvature = feedforward + 2.0 * error / (preview * preview);
         let road_wheel =
             (v.wheelbase_m() + v.understeer_gradient_rad_per_mps2() * speed * speed) * curvature;
-        let max_road =
-            (v.friction_coeff * GRAVITY_MPS2 * STEER_LIMIT_SHARE / (speed * speed)) * v.wheelbase_m();
+        let max_road = (v.friction_coeff * GRAVITY_MPS2 * STEER_LIMIT_SHARE / (speed * speed))
+            * v.wheelbase_m();
         road_wheel.clamp(-max_road.max(0.05), max_road.max(0.05)) * v.steering_ratio
     }
 

@@ -7,9 +7,9 @@
 //! Must not do I/O beyond loading a model file, nor know about sessions.
 
 pub mod cnn;
+pub mod corridor;
 pub mod driver;
 pub mod features;
-pub mod corridor;
 pub mod noise;
 pub mod path;
 pub mod planner;

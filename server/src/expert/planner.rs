@@ -38,6 +38,12 @@ use super::path::SampledPath;
 /// is the tracking's headroom (the human layers overshoot a little).
 pub const LATERAL_ACCEL_SHARE: f64 = 0.8;
 
+/// Iterations the solver may take (a path converges in a few dozen).
+const MAX_ITERATIONS: u32 = 100;
+
+/// A stalled solution within this of every constraint is accepted, m.
+const FEASIBILITY_TOL_M: f64 = 1e-6;
+
 /// What the solver is asked for.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Weights {
@@ -196,19 +202,45 @@ fn solve(
     let cones: [SupportedConeT<f64>; 2] = [ZeroConeT(eq.len()), NonnegativeConeT(rows.b.len())];
     let settings = DefaultSettings {
         verbose: false,
-        max_iter: 100,
+        max_iter: MAX_ITERATIONS,
         ..DefaultSettings::default()
     };
     let mut solver = DefaultSolver::new(&p, q, &a, &b, &cones, settings)
         .map_err(|e| PlanError::Solver(e.to_string()))?;
     solver.solve();
+    let x = solver.solution.x.clone();
     match solver.solution.status {
-        SolverStatus::Solved | SolverStatus::AlmostSolved => Ok(solver.solution.x.clone()),
+        SolverStatus::Solved | SolverStatus::AlmostSolved => Ok(x),
         SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
             Err(PlanError::Infeasible)
         }
+        // A stalled interior point is still a path if it keeps every
+        // constraint (a trivial problem, such as a straight road, can
+        // stall on its degenerate optimum).
+        _ if violation(&a, &b, eq.len(), &x) <= FEASIBILITY_TOL_M => Ok(x),
         other => Err(PlanError::Solver(format!("{other:?}"))),
     }
+}
+
+/// Largest violation of `A x = b` (first `n_eq` rows) and `A x ≤ b`.
+fn violation(a: &CscMatrix<f64>, b: &[f64], n_eq: usize, x: &[f64]) -> f64 {
+    let mut ax = vec![0.0; b.len()];
+    for (col, &xj) in x.iter().enumerate().take(a.n) {
+        for idx in a.colptr[col]..a.colptr[col + 1] {
+            ax[a.rowval[idx]] += a.nzval[idx] * xj;
+        }
+    }
+    ax.iter()
+        .zip(b)
+        .enumerate()
+        .map(|(r, (l, rhs))| {
+            if r < n_eq {
+                (l - rhs).abs()
+            } else {
+                (l - rhs).max(0.0)
+            }
+        })
+        .fold(0.0, f64::max)
 }
 
 /// The start conditions as equality rows.
@@ -238,20 +270,19 @@ pub fn plan(corridor: &Corridor, request: &Request) -> Result<SampledPath, PlanE
             }
         }
     };
-    let w2 = 1.0 / h.powi(3);
+    // The objective times h³ (the same minimiser; entries near 1 keep the
+    // interior point well conditioned).
+    let w2 = 1.0;
     let l = request.weights.smoothing_m;
-    let w3 = l * l / h.powi(5);
+    let w3 = l * l / (h * h);
     for k in 1..n - 1 {
         add(&[(k - 1, 1.0), (k, -2.0), (k + 1, 1.0)], w2);
     }
     for k in 1..n - 2 {
-        add(
-            &[(k - 1, -1.0), (k, 3.0), (k + 1, -3.0), (k + 2, 1.0)],
-            w3,
-        );
+        add(&[(k - 1, -1.0), (k, 3.0), (k + 1, -3.0), (k + 2, 1.0)], w3);
     }
     let mut q = vec![0.0; n];
-    let wc = request.weights.centre * h;
+    let wc = request.weights.centre * h.powi(4);
     for (k, st) in corridor.stations.iter().enumerate() {
         let (lo, hi) = st.limits(0.0);
         let (bl, bh) = st.binding(0.0);

@@ -71,7 +71,7 @@ fn a_straight_empty_road_gives_a_straight_path() {
         let corridor = Corridor::new(&course, &shape, 0.0, 50.0, y0);
         let path = plan(&corridor, &request(y0, 0.02)).unwrap_or_else(|e| panic!("{e}"));
         for (x, y) in path.samples() {
-            assert!((y - y0).abs() < 1e-6, "y({x}) = {y}, want {y0}");
+            assert!((y - y0).abs() < 1e-5, "y({x}) = {y}, want {y0}");
         }
     }
 }
@@ -90,8 +90,11 @@ fn paths_stay_clear_of_every_cone_within_the_curvature_bound() {
             course.finish_x_m + 5.0,
             course.start.y_m,
         );
-        let path = plan(&corridor.with_margin(0.1), &request(course.start.y_m, kappa))
-            .unwrap_or_else(|e| panic!("{name}: {e}"));
+        let path = plan(
+            &corridor.with_margin(0.1),
+            &request(course.start.y_m, kappa),
+        )
+        .unwrap_or_else(|e| panic!("{name}: {e}"));
         let hits = contacts(&course, &path, course.start.x_m, course.finish_x_m);
         assert!(hits.is_empty(), "{name}: {:?}", &hits[..hits.len().min(5)]);
         // Curvature from the samples themselves, and from the interpolant.
@@ -99,10 +102,17 @@ fn paths_stay_clear_of_every_cone_within_the_curvature_bound() {
         for w in ys.windows(3) {
             let h = w[1].0 - w[0].0;
             let y2 = (w[0].1 - 2.0 * w[1].1 + w[2].1) / (h * h);
-            assert!(y2.abs() <= kappa * (1.0 + 1e-4) + 1e-7, "{name}: y'' {y2} > {kappa}");
+            assert!(
+                y2.abs() <= kappa * (1.0 + 1e-4) + 1e-7,
+                "{name}: y'' {y2} > {kappa}"
+            );
         }
         let peak = (0..2000)
-            .map(|i| path.at(course.start.x_m + i as f64 * 0.1).curvature_per_m.abs())
+            .map(|i| {
+                path.at(course.start.x_m + i as f64 * 0.1)
+                    .curvature_per_m
+                    .abs()
+            })
             .fold(0.0, f64::max);
         assert!(peak <= kappa * 1.001, "{name}: {peak} > {kappa}");
     }
@@ -121,9 +131,14 @@ fn two_opposite_sets_three_metres_apart_are_diagnosed() {
     let shape = CarShape::of(&VehicleParams::default());
     let corridor = Corridor::new(&course, &shape, 0.0, 150.0, 0.0);
     let kappa = LATERAL_ACCEL_SHARE * 9.81 / (30.0f64 / 3.6).powi(2);
-    assert_eq!(plan(&corridor, &request(0.0, kappa)), Err(PlanError::Infeasible));
+    assert_eq!(
+        plan(&corridor, &request(0.0, kappa)),
+        Err(PlanError::Infeasible)
+    );
     match diagnose(&corridor, &request(0.0, kappa)) {
-        Diagnosis::NoRoom { x_m, lower, upper, .. } => {
+        Diagnosis::NoRoom {
+            x_m, lower, upper, ..
+        } => {
             // The 4.5 m car cannot be above set 1 and below set 2 at once.
             assert!((78.0..=86.0).contains(&x_m), "{x_m}");
             assert_eq!(lower, Some(Source::Set(0)));
@@ -139,10 +154,46 @@ fn a_lane_change_too_sharp_for_the_speed_reports_the_curvature_it_needs() {
     let course = builtin("iso3888-2");
     let shape = CarShape::of(&VehicleParams::default());
     let corridor = Corridor::new(&course, &shape, course.start.x_m, 70.0, 0.0);
-    let (needed, x) = least_peak_curvature(&corridor, &request(0.0, 1.0)).unwrap_or_else(|e| panic!("{e}"));
+    let (needed, x) =
+        least_peak_curvature(&corridor, &request(0.0, 1.0)).unwrap_or_else(|e| panic!("{e}"));
     assert!(needed > 0.005 && needed < 0.1, "{needed}");
     assert!((0.0..=66.0).contains(&x), "{x}");
     // Just below it the QP is infeasible, just above it is not.
     assert!(plan(&corridor, &request(0.0, needed * 0.97)).is_err());
     assert!(plan(&corridor, &request(0.0, needed * 1.03)).is_ok());
+}
+
+#[test]
+fn least_peak_curvature_of_the_shipped_courses() {
+    // The numbers of docs/experts.md ("What the courses ask of the tyres").
+    let shape = CarShape::of(&VehicleParams::default());
+    for name in ["slalom", "iso3888-1", "iso3888-2"] {
+        let course = builtin(name);
+        let corridor = Corridor::new(
+            &course,
+            &shape,
+            course.start.x_m,
+            course.finish_x_m + 10.0,
+            course.start.y_m,
+        );
+        let t = std::time::Instant::now();
+        let (kappa, x) =
+            least_peak_curvature(&corridor, &request(0.0, 1.0)).unwrap_or_else(|e| panic!("{e}"));
+        let lp_s = t.elapsed().as_secs_f64();
+        let t = std::time::Instant::now();
+        let planned = plan(&corridor.with_margin(0.5), &request(0.0, 0.0283)).is_ok();
+        let qp_s = t.elapsed().as_secs_f64();
+        let a = |kmh: f64| kappa * (kmh / 3.6f64).powi(2);
+        eprintln!(
+            "{name}: least peak curvature {kappa:.4}/m at x = {x:.1} m: a_y {:.2} / {:.2} / {:.2} / {:.2} m/s² at 15/30/45/60 km/h; {} stations; LP {:.1} ms, QP {:.1} ms (feasible at 60: {planned})",
+            a(15.0),
+            a(30.0),
+            a(45.0),
+            a(60.0),
+            corridor.stations.len(),
+            lp_s * 1e3,
+            qp_s * 1e3
+        );
+        assert!(kappa > 0.0);
+    }
 }

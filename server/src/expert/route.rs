@@ -134,7 +134,13 @@ pub fn plan(
     let bare = Corridor::new(course, &shape, from.x_m, x_to, from.y_m);
     for (lead, hold, margin) in attempts {
         let corridor = if lead > 0.0 || hold > 0.0 {
-            Corridor::new(&committed(course, lead, hold), &shape, from.x_m, x_to, from.y_m)
+            Corridor::new(
+                &committed(course, lead, hold),
+                &shape,
+                from.x_m,
+                x_to,
+                from.y_m,
+            )
         } else {
             bare.clone()
         };

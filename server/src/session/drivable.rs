@@ -199,7 +199,13 @@ fn cone_source(course: &Course, cone: usize, set: Option<usize>) -> Source {
 }
 
 /// One run of `expert` at `speed_kmh` with `seed`: its first fault, if any.
-fn run_one(course: &Course, plant: &PlantParams, expert: usize, speed_kmh: f64, seed: u64) -> Option<Fault> {
+fn run_one(
+    course: &Course,
+    plant: &PlantParams,
+    expert: usize,
+    speed_kmh: f64,
+    seed: u64,
+) -> Option<Fault> {
     let mut spec = SessionSpec::new(Mode::Demo, course.clone(), ExpertChoice::D1, seed);
     spec.expert = None;
     spec.driver = Some(DriverSpec {
