@@ -7,9 +7,14 @@ the torques of version-1 ticks 1..n are those of version-2 ticks 0..n-1.
 
 `python tests/python/behaviour.py DIR` prints the fixture
 (tests/python/fixtures/behaviour.json) for the recordings of the commands
-in RUNS and DATASET, made in DIR by `make(DIR, binary)`. The committed
-fixture was made with the binary of the commit before the session spec and
-the one executor (c3b871f)."""
+in RUNS and DATASET, made in DIR by `make(DIR, binary)`;
+`python tests/python/behaviour.py --bless [BINARY]` makes them in a
+temporary folder with BINARY (default target/release/drivecoach) and
+rewrites the fixture. The fixture was first made with the binary of the
+commit before the session spec and the one executor (c3b871f), and blessed
+again when the synthetic drivers began planning through the free corridor
+(a new path planner and tracking: every synthetic-expert recording and the
+dataset changed on purpose; the CNN run did not)."""
 
 import hashlib
 import json
@@ -93,4 +98,13 @@ def fixture(out: Path) -> dict:
 
 
 if __name__ == "__main__":
-    print(json.dumps(fixture(Path(sys.argv[1])), indent=1))
+    if sys.argv[1:2] == ["--bless"]:
+        import tempfile
+        root = Path(__file__).resolve().parents[2]
+        binary = sys.argv[2] if len(sys.argv) > 2 else str(root / "target/release/drivecoach")
+        with tempfile.TemporaryDirectory() as tmp:
+            make(Path(tmp), binary, root)
+            text = json.dumps(fixture(Path(tmp)), indent=1)
+        (Path(__file__).parent / "fixtures" / "behaviour.json").write_text(text + "\n")
+    else:
+        print(json.dumps(fixture(Path(sys.argv[1])), indent=1))

@@ -10,7 +10,12 @@ through tract's matrix-matrix kernels (batches of 2 to 32, so a trial is
 the same whatever batch it was inferred in), where batch-1 inference used
 its matrix-vector kernels. So for the CNN run the outcome (completion,
 cones, sets, duration) must be identical and the other metrics agree to
-1e-3 relative; runs with synthetic experts and the dataset are bit-identical."""
+1e-3 relative; runs with synthetic experts and the dataset are bit-identical.
+
+The fixture was blessed again (`python tests/python/behaviour.py --bless`)
+when the synthetic drivers began planning through the free corridor
+(docs/experts.md): their paths and tracking changed on purpose, so the
+synthetic-expert runs and the dataset are pinned from then on."""
 
 import json
 import math

@@ -93,6 +93,11 @@ const STEER_LIMIT_SHARE: f64 = 0.95;
 /// (docs/experts.md).
 const VEHICLE_RESPONSE_S: f64 = 0.05;
 
+/// Speeds between which the driver's prediction takes in the car's yaw
+/// rate, from none to all, m/s (15 and 30 km/h).
+const YAW_PREDICTION_FROM_MPS: f64 = 15.0 / 3.6;
+const YAW_PREDICTION_FULL_MPS: f64 = 30.0 / 3.6;
+
 /// Share of its own delays (reaction, arm lag, half a hold) the driver
 /// feeds the planned curvature forward over: the arm's lag is first order,
 /// so a command is mostly in force before a full lag has passed, and
@@ -266,7 +271,14 @@ impl HumanDriver {
         let delays_s = p.reaction_delay_s + p.neuromuscular_lag_s + 0.5 * p.correction_interval_s;
         let ahead_m = speed * delays_s * p.prediction.clamp(0.0, 1.0);
         let course_angle = car.heading_rad + (car.lateral_velocity_mps / speed).atan();
-        let car_curvature = car.yaw_rate_radps / speed;
+        // The car's own curvature carries the prediction only at speed: slow,
+        // the yaw rate is the wheel's angle at once (kinematic), and feeding
+        // it back within the driver's delays made the wheel oscillate
+        // (measured at 15 km/h, docs/experts.md).
+        let yaw_weight = ((speed - YAW_PREDICTION_FROM_MPS)
+            / (YAW_PREDICTION_FULL_MPS - YAW_PREDICTION_FROM_MPS))
+            .clamp(0.0, 1.0);
+        let car_curvature = yaw_weight * car.yaw_rate_radps / speed;
         let x_m = car.x_m + ahead_m * course_angle.cos();
         let y_m = car.y_m + ahead_m * course_angle.sin() + 0.5 * car_curvature * ahead_m * ahead_m;
         let angle = course_angle + car_curvature * ahead_m;
