@@ -356,7 +356,12 @@ impl Corridor {
             .map(|st| {
                 let (lo, hi) = st.limits(0.0);
                 let room = (hi - lo - MIN_ROOM_M).max(0.0);
-                let m = margin_m.max(0.0).min(0.5 * room);
+                // A negative margin (a reckless driver in tests) is kept.
+                let m = if margin_m > 0.0 {
+                    margin_m.min(0.5 * room)
+                } else {
+                    margin_m
+                };
                 let shift = |b: &Bound, sign: f64| Bound {
                     y_m: b.y_m
                         + sign

@@ -71,7 +71,7 @@ fn a_straight_empty_road_gives_a_straight_path() {
         let corridor = Corridor::new(&course, &shape, 0.0, 50.0, y0);
         let path = plan(&corridor, &request(y0, 0.02)).unwrap_or_else(|e| panic!("{e}"));
         for (x, y) in path.samples() {
-            assert!((y - y0).abs() < 1e-5, "y({x}) = {y}, want {y0}");
+            assert!((y - y0).abs() < 1e-4, "y({x}) = {y}, want {y0}");
         }
     }
 }

@@ -125,7 +125,7 @@ pub fn plan(
     let slowness = (1.0 - speed_mps / MAX_TRIAL_SPEED_MPS).clamp(0.0, 1.0);
     let lead = params.lead_m.max(0.0) * slowness;
     let hold = params.start_delay_m.max(0.0) * slowness;
-    let clearance = params.clearance_m.max(0.0);
+    let clearance = params.clearance_m;
     let attempts = [
         (lead, hold, clearance),
         (0.0, 0.0, clearance),
