@@ -162,7 +162,9 @@ export const DESKTOP = { viewport: { width: 1400, height: 900 }, deviceScaleFact
  * The usual rig of a test file: a server and a browser started before its
  * tests and stopped after them, and with `context` (options of
  * `browser.newContext`) a context too, with `initScript` added to it.
- * `set` receives `{ server, browser, context }` once they are up.
+ * `set` receives `{ server, browser, context }` once they are up, and is
+ * awaited: node:test starts a file's top-level `before` hooks without
+ * waiting for the one before, so what needs the rig goes in `set`.
  */
 export function useRig(set, { context = null, initScript = null } = {}) {
   const rig = { server: null, browser: null, context: null };
@@ -173,7 +175,7 @@ export function useRig(set, { context = null, initScript = null } = {}) {
       rig.context = await rig.browser.newContext(context);
       if (initScript) await rig.context.addInitScript(initScript);
     }
-    set(rig);
+    await set(rig);
   });
   after(async () => {
     await rig.context?.close();

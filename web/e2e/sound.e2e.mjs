@@ -12,7 +12,7 @@
 //    not hide pages) and muting (M) take every gain to 0 and the output to
 //    silence; the mute outlives a reload (no context is made while muted),
 //    the button unmutes, and finishing the run silences it again.
-import { before, test } from 'node:test';
+import { test } from 'node:test';
 import assert from 'node:assert/strict';
 import { DESKTOP, poll, useRig, watch } from './harness.mjs';
 
@@ -27,11 +27,11 @@ let context;
 let page;
 let errors;
 
-useRig((r) => ({ server, browser, context } = r), { context: DESKTOP });
-before(async () => {
+useRig(async (r) => {
+  ({ server, browser, context } = r);
   page = await context.newPage();
   errors = watch(page);
-});
+}, { context: DESKTOP });
 
 
 const NUMERIC = ['engineHz', 'rpm', 'gear', 'cutoffHz', 'engineGain', 'tyreLevel', 'tyreGain', 'masterGain', 'coneSounds', 'gateSounds', 'level'];
