@@ -5,7 +5,9 @@ by a run built to produce it, and a clean run passes. The verdict is the
 same in the end-of-session frame, the session's index row, and the
 recording's summary (read with the Python `mcap` reader).
 
-The course: a straight road y ∈ [−3, 3] m, start at x = 0, finish at
+The course: a straight road y ∈ [−3, 3] m, start at x = −5 m (room for
+the synthetic experts to pass the set at 60 km/h: the API refuses a course
+they cannot drive), finish at
 x = 60 m; one cone set at x ∈ [30, 34] m whose lateral place each test
 chooses. The car is 1.8 m wide."""
 
@@ -26,7 +28,7 @@ def course(y_min, y_max, passing):
     return {
         "name": "verdict-test",
         "road": {"x_start_m": -10.0, "x_end_m": 120.0, "y_min_m": -3.0, "y_max_m": 3.0},
-        "start": {"x_m": 0.0, "y_m": 0.0, "heading_rad": 0.0},
+        "start": {"x_m": -5.0, "y_m": 0.0, "heading_rad": 0.0},
         "finish_x_m": 60.0,
         "cone_sets": [{"name": "box", "x_start_m": 30.0, "x_end_m": 34.0,
                        "y_min_m": y_min, "y_max_m": y_max, "pass": passing}],

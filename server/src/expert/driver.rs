@@ -111,6 +111,13 @@ const ANTICIPATION_SHARE: f64 = 0.8;
 /// re-plan.
 const REPLAN_SPEED_FACTOR: f64 = 1.1;
 
+/// The lowest speed a driver plans for, m/s (15 km/h, the bottom of the
+/// speeds the courses are made for). A plan for a faster car is drivable
+/// slower, and without the floor a car pulling away from rest (a pedal
+/// session) re-planned at almost every tick of its first seconds — each
+/// plan a QP of tens of milliseconds, on the live session's tick.
+const MIN_PLAN_SPEED_MPS: f64 = 15.0 / 3.6;
+
 /// The synthetic driver.
 #[derive(Debug, Clone)]
 pub struct HumanDriver {
@@ -217,7 +224,7 @@ impl HumanDriver {
         plant: &PlantParams,
         car: &crate::sim::vehicle::VehicleState,
     ) {
-        let speed = car.speed_mps;
+        let speed = car.speed_mps.max(MIN_PLAN_SPEED_MPS);
         let from = match self.planned_for_mps {
             None => route::From {
                 x_m: car.x_m,
