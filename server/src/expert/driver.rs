@@ -83,7 +83,11 @@ fn full_prediction() -> f64 {
 const HEADING_WEIGHT: f64 = 1.4;
 
 /// Largest share of μ·g a driver steers for: above it the tyres saturate
-/// and steering more only scrubs.
+/// and steering more only scrubs. The wheel angle it allows goes through
+/// the same steady-state steering (wheelbase plus understeer) as the
+/// command: capping at the wheelbase alone (as before) held the wheel at
+/// 0.75 μg at 60 km/h, below the 0.8 μg a plan may use, and every expert
+/// fell behind its plan in ISO 3888-2 (docs/experts.md).
 const STEER_LIMIT_SHARE: f64 = 0.95;
 
 /// Time the car takes to turn a steering input into curvature, which an
@@ -294,10 +298,11 @@ impl HumanDriver {
         let anticipation_m = speed * (ANTICIPATION_SHARE * delays_s + VEHICLE_RESPONSE_S);
         let feedforward = self.path.at(car.x_m + anticipation_m).curvature_per_m;
         let curvature = feedforward + 2.0 * error / (preview * preview);
-        let road_wheel =
-            (v.wheelbase_m() + v.understeer_gradient_rad_per_mps2() * speed * speed) * curvature;
+        let steer_per_curvature =
+            v.wheelbase_m() + v.understeer_gradient_rad_per_mps2() * speed * speed;
+        let road_wheel = steer_per_curvature * curvature;
         let max_road = (v.friction_coeff * GRAVITY_MPS2 * STEER_LIMIT_SHARE / (speed * speed))
-            * v.wheelbase_m();
+            * steer_per_curvature;
         road_wheel.clamp(-max_road.max(0.05), max_road.max(0.05)) * v.steering_ratio
     }
 

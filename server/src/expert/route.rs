@@ -10,9 +10,9 @@
 //! (less where a lane is barely wider than the car: `Corridor::with_margin`).
 //!
 //! If that plan is infeasible, the driver drops the late commitment, then
-//! halves its clearance, then keeps none; only if the bare corridor admits
-//! no path is the course undrivable at that speed ([`RouteError`], with the
-//! planner's [`Diagnosis`]).
+//! keeps less and less of its clearance (`MARGIN_LADDER`), down to none;
+//! only if the bare corridor admits no path is the course undrivable at
+//! that speed ([`RouteError`], with the planner's [`Diagnosis`]).
 //!
 //! Pure: no I/O, no randomness.
 
@@ -24,14 +24,22 @@ use crate::sim::course::Course;
 use crate::sim::speed_profile::MAX_TRIAL_SPEED_MPS;
 use crate::sim::vehicle::{GRAVITY_MPS2, VehicleParams};
 
-/// Largest curvature any plan asks for, 1/m (radius 20 m), whatever the
-/// speed. Measured: with 0.125/m (radius 8 m) the drivers overshot sharp
-/// low-speed plans into the ISO 3888 lanes' outer rows at 15 km/h; the
+/// Largest curvature any plan asks for, 1/m (radius 8 m), whatever the
+/// speed: it bounds slow plans, where the tyres would allow more. The
 /// shipped courses need at most 0.021/m (docs/experts.md).
 pub const MAX_PLAN_CURVATURE_PER_M: f64 = 0.125;
 
 /// Planning never assumes a speed below this, m/s.
 const MIN_PLAN_SPEED_MPS: f64 = 3.0;
+
+/// The shares of its clearance a driver falls back to, in turn, when its
+/// preferred line does not fit (after dropping the late commitment). Fine
+/// steps: a severe lane change at speed fits with a little margin where the
+/// old ladder (1, ½, 0) left none — ISO 3888-2 at 45 km/h fits with 0.25–0.3
+/// of the experts' clearance, at 60 km/h with 0.1 (docs/experts.md); a plan
+/// with no margin grazes the cones by design and any tracking error hits.
+/// Each infeasible rung costs one QP (tens of milliseconds).
+const MARGIN_LADDER: [f64; 9] = [1.0, 0.5, 0.35, 0.25, 0.2, 0.15, 0.1, 0.05, 0.0];
 
 /// Share of the gap to a neighbouring set that a late commitment may take.
 const MAX_COMMIT_SHARE: f64 = 1.0 / 3.0;
@@ -126,12 +134,8 @@ pub fn plan(
     let lead = params.lead_m.max(0.0) * slowness;
     let hold = params.start_delay_m.max(0.0) * slowness;
     let clearance = params.clearance_m;
-    let attempts = [
-        (lead, hold, clearance),
-        (0.0, 0.0, clearance),
-        (0.0, 0.0, 0.5 * clearance),
-        (0.0, 0.0, 0.0),
-    ];
+    let attempts = std::iter::once((lead, hold, clearance))
+        .chain(MARGIN_LADDER.iter().map(|f| (0.0, 0.0, f * clearance)));
     let bare = Corridor::new(course, &shape, from.x_m, x_to, from.y_m);
     for (lead, hold, margin) in attempts {
         let corridor = if lead > 0.0 || hold > 0.0 {

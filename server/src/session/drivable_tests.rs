@@ -1,5 +1,5 @@
-//! The drivability check on the shipped slalom and on a course no car can
-//! drive.
+//! The drivability check on the shipped courses and on a course no car
+//! can drive.
 
 use super::*;
 use crate::sim::course::PassSide;
@@ -8,11 +8,72 @@ fn slalom() -> Course {
     Course::default_slalom().unwrap_or_else(|e| panic!("{e}"))
 }
 
+/// The course files shipped in `courses/` (the repository's top level).
+fn shipped_courses() -> Vec<(String, Course)> {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../courses");
+    let mut files: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
+        .filter_map(Result::ok)
+        .map(|e| e.path())
+        .filter(|p| p.extension().is_some_and(|x| x == "json"))
+        .collect();
+    files.sort();
+    files
+        .into_iter()
+        .map(|p| {
+            let course = Course::load(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+            (p.display().to_string(), course)
+        })
+        .collect()
+}
+
 #[test]
-fn the_experts_drive_the_slalom_cleanly_at_every_speed() {
-    let v = check(&slalom(), &PlantParams::default(), &CheckSpeeds::default());
-    assert!(v.is_drivable(), "{:#?}", v.describe(&slalom()));
-    assert_eq!(v.runs, 4 * 4 * DEFAULT_SEEDS as usize);
+fn every_shipped_course_but_iso3888_2_passes_the_check_experts_included() {
+    let courses = shipped_courses();
+    let names: Vec<&str> = courses.iter().map(|(_, c)| c.name.as_str()).collect();
+    assert!(
+        ["slalom", "iso3888-1", "iso3888-2"]
+            .iter()
+            .all(|n| names.contains(n)),
+        "{names:?}"
+    );
+    for (path, course) in courses.iter().filter(|(_, c)| c.name != "iso3888-2") {
+        let v = check(course, &PlantParams::default(), &CheckSpeeds::default());
+        assert!(v.is_drivable(), "{path}: {:#?}", v.describe(course));
+        assert_eq!(v.runs, 4 * 4 * DEFAULT_SEEDS as usize, "{path}");
+    }
+}
+
+fn iso3888_2() -> Course {
+    shipped_courses()
+        .into_iter()
+        .map(|(_, c)| c)
+        .find(|c| c.name == "iso3888-2")
+        .unwrap_or_else(|| panic!("courses/iso3888-2.json is missing"))
+}
+
+#[test]
+fn iso3888_2_passes_the_check_up_to_45_kmh() {
+    let course = iso3888_2();
+    let speeds = CheckSpeeds {
+        speeds_kmh: vec![15.0, 30.0, 45.0],
+        seeds: DEFAULT_SEEDS,
+    };
+    let v = check(&course, &PlantParams::default(), &speeds);
+    assert!(v.is_drivable(), "{:#?}", v.describe(&course));
+    assert_eq!(v.runs, 4 * 3 * DEFAULT_SEEDS as usize);
+}
+
+#[test]
+#[ignore = "d3 and d4 hit ISO 3888-2's exit lane at 60 km/h (docs/experts.md, What does not work)"]
+fn iso3888_2_passes_the_check_at_60_kmh() {
+    let course = iso3888_2();
+    let speeds = CheckSpeeds {
+        speeds_kmh: vec![60.0],
+        seeds: DEFAULT_SEEDS,
+    };
+    let v = check(&course, &PlantParams::default(), &speeds);
+    assert!(v.is_drivable(), "{:#?}", v.describe(&course));
 }
 
 #[test]
