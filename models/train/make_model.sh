@@ -2,14 +2,17 @@
 # Builds the shipped expert model from scratch, from the repo root:
 #   models/train/make_model.sh   # demos (Rust) [-> DAgger rounds] -> train (JAX) -> models/expert.onnx -> fixtures
 # Environment overrides:
-#   DATA=out/dataset  MANEUVERS=573  DATASET_SEED=1  LABEL=wanted  SKIP_DATASET=1 (reuse DATA as it is)
-#   COURSES="courses/slalom.json courses/iso3888-1.json …" (default: the built-in slalom alone)
-#   GENERATED=0 (generated courses added)  HELD_OUT= (courses held out for test; default the dataset's)
+#   DATA=out/dataset  MANEUVERS=1146  DATASET_SEED=2  LABEL=wanted  SKIP_DATASET=1 (reuse DATA as it is)
+#   COURSES="courses/slalom.json courses/iso3888-1.json courses/iso3888-2.json" (the default; "" for
+#   the built-in slalom alone)
+#   GENERATED=60 (generated courses added)  HELD_OUT= (courses held out for test; default the dataset's:
+#   round(courses · 73/573), 8 of 63; seed 2 is the first whose held-out draw leaves the three
+#   shipped courses in training)
 #   DAGGER_ROUNDS=0  ROLLOUTS=200  DAGGER_EPOCHS=6  DAGGER_BATCH=32   (interim models, out/dagger_round*.onnx)
-#   EPOCHS=6 BATCH=32 SEED=0 DENSE=64,32  PYTHON=python3  OUT=models/expert.onnx
+#   EPOCHS=18 BATCH=32 SEED=0 DENSE=64,32  PYTHON=python3  OUT=models/expert.onnx
 # Steps:
 #   1. python3 -m venv .venv (repo root) if absent; pip install -r models/train/requirements.txt
-#   2. drivecoach dataset --out $DATA (573 demonstrations with disturbed hands; label = the expert's
+#   2. drivecoach dataset --out $DATA (1146 demonstrations over the shipped and 60 generated courses with disturbed hands; label = the expert's
 #      wanted angle, LABEL=intended for the angle its hand aims at)
 #   3. DAGGER_ROUNDS times (default none: with the wanted label the demonstrations alone drive
 #      the slalom, and rollouts lowered the fit, see models/README.md): train an interim model
@@ -22,9 +25,9 @@ set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
 cd "$ROOT"
 DATA="${DATA:-out/dataset}"
-MANEUVERS="${MANEUVERS:-573}"
-DATASET_SEED="${DATASET_SEED:-1}"
-EPOCHS="${EPOCHS:-6}"
+MANEUVERS="${MANEUVERS:-1146}"
+DATASET_SEED="${DATASET_SEED:-2}"
+EPOCHS="${EPOCHS:-18}"
 BATCH="${BATCH:-32}"
 SEED="${SEED:-0}"
 DENSE="${DENSE:-64,32}"
@@ -49,8 +52,8 @@ mkdir -p out
 if [ "${SKIP_DATASET:-0}" != "1" ]; then
   rm -rf "$DATA"
   COURSE_ARGS=()
-  for c in ${COURSES:-}; do COURSE_ARGS+=(--course "$c"); done
-  [ "${GENERATED:-0}" = 0 ] || COURSE_ARGS+=(--generated "$GENERATED")
+  for c in ${COURSES-courses/slalom.json courses/iso3888-1.json courses/iso3888-2.json}; do COURSE_ARGS+=(--course "$c"); done
+  [ "${GENERATED:-60}" = 0 ] || COURSE_ARGS+=(--generated "${GENERATED:-60}")
   [ -z "${HELD_OUT:-}" ] || COURSE_ARGS+=(--held-out-courses "$HELD_OUT")
   "$BIN" dataset --out "$DATA" --maneuvers "$MANEUVERS" --seed "$DATASET_SEED" --label "$LABEL" "${COURSE_ARGS[@]}"
   for round in $(seq 1 "$DAGGER_ROUNDS"); do

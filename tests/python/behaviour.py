@@ -14,7 +14,10 @@ rewrites the fixture. The fixture was first made with the binary of the
 commit before the session spec and the one executor (c3b871f), and blessed
 again when the synthetic drivers began planning through the free corridor
 (a new path planner and tracking: every synthetic-expert recording and the
-dataset changed on purpose; the CNN run did not)."""
+dataset changed on purpose; the CNN run did not), and again when the
+drivers' steering cap began counting understeer and the model was
+retrained on the mixed courses (the dataset and the CNN run changed on
+purpose; the synthetic-expert runs did not)."""
 
 import hashlib
 import json
