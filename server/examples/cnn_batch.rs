@@ -1,5 +1,5 @@
 //! Per-sample cost of the CNN through the server's batcher
-//! (`CnnBatcher`, tract's batch-2-to-32 plans) at several batch sizes,
+//! (`CnnBatcher`, tract's batch-2-to-16 plans) at several batch sizes,
 //! with the server's plan settings and with tract's defaults, side by side.
 //!
 //! `cargo run --release --example cnn_batch -- models/expert.onnx`

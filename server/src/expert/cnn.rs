@@ -150,18 +150,21 @@ fn compare_json<T: serde::Serialize>(
 }
 
 /// Batch sizes a [`CnnBatcher`] has plans for. A call with `n` matrices
-/// runs the largest sizes that fit (37 = 32 + 4 + 1); a lone matrix runs
-/// in the batch of 2, padded.
+/// runs the largest sizes that fit (37 = 16 + 16 + 4 + 1); a lone matrix
+/// runs in the batch of 2, padded.
 ///
-/// Why not 1, nor above 32: tract multiplies a batch of one with its
-/// matrix-*vector* kernels and batches of 2 to 32 (and 48) with its
-/// matrix-*matrix* kernels, which round differently (in the last bits of
-/// the f32 answer); above 32 it changes strategy again. Every answer the
-/// server gives — live sessions one at a time, batch executors many at a
-/// time — goes through the batch-2-to-32 kernels, so an answer is the
-/// same bits whatever batch it was in (tested), and a trial is the same
-/// whatever the thread and lane count.
-pub const BATCH_SIZES: [usize; 5] = [2, 4, 8, 16, 32];
+/// Why not 1, nor above 16: tract multiplies a batch of one with its
+/// matrix-*vector* kernels and larger batches with its matrix-*matrix*
+/// kernels, which round differently (in the last bits of the f32 answer).
+/// With the model of 2026-12-13 the batches of 2 to 32 agreed bit for bit;
+/// with the model retrained on mixed courses the batch of 32 no longer did
+/// (`batched_answers_equal_batch_of_one_bit_for_bit` failed at 33 = 32 + 1),
+/// while 2 to 16 still do. Every answer the server gives — live sessions
+/// one at a time, batch executors many at a time — goes through the
+/// batch-2-to-16 kernels, so an answer is the same bits whatever batch it
+/// was in (tested), and a trial is the same whatever the thread and lane
+/// count.
+pub const BATCH_SIZES: [usize; 4] = [2, 4, 8, 16];
 
 /// A loaded, checked and optimised model, shared by all sessions.
 #[derive(Debug)]
