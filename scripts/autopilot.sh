@@ -4,7 +4,8 @@
 #   - the slalom, 1000 trials at random 15–60 km/h profiles;
 #   - ISO 3888-1 and ISO 3888-2, 250 trials each (500 over both);
 #   - 200 generated courses, 5 trials each, of seeds no dataset drew from
-#     (10000–10199, kinds in turn); with DATASET=dir the script refuses to
+#     (10000–10199, kinds in turn; FIRST_SEED=20000 for a second held-out
+#     set, e.g. after choosing between models on the first); with DATASET=dir the script refuses to
 #     run if one of them is in that dataset's manifest.
 # Prints one markdown table row per set: trials, cone-free, finished.
 # Usage: scripts/autopilot.sh [MODEL=models/expert.onnx] [GENERATED=200]
@@ -13,6 +14,7 @@ cd "$(dirname "${BASH_SOURCE[0]}")/.."
 
 MODEL="${1:-models/expert.onnx}"
 GENERATED="${2:-200}"
+FIRST_SEED="${FIRST_SEED:-10000}"
 BIN="${DRIVECOACH_BIN:-target/release/drivecoach}"
 [ -x "$BIN" ] || cargo build --release
 PY="$(command -v python3)"
@@ -39,7 +41,7 @@ free_sum=0
 done_sum=0
 declare -A kind_free kind_total
 for i in $(seq 0 $((GENERATED - 1))); do
-  seed=$((10000 + i))
+  seed=$((FIRST_SEED + i))
   kind="${kinds[$((i % 4))]}"
   file="$work/c$seed.json"
   "$BIN" course generate --seed "$seed" --kind "$kind" --out "$file" >/dev/null
@@ -57,7 +59,7 @@ for i in $(seq 0 $((GENERATED - 1))); do
   kind_free[$kind]=$(( ${kind_free[$kind]:-0} + free ))
   kind_total[$kind]=$(( ${kind_total[$kind]:-0} + 5 ))
 done
-echo "| $GENERATED generated (seeds 10000–$((10000 + GENERATED - 1))) | $total | $free_sum ($("$PY" -c "print(f'{100*$free_sum/$total:.1f}')") %) | $done_sum |"
+echo "| $GENERATED generated (seeds $FIRST_SEED–$((FIRST_SEED + GENERATED - 1))) | $total | $free_sum ($("$PY" -c "print(f'{100*$free_sum/$total:.1f}')") %) | $done_sum |"
 for kind in "${kinds[@]}"; do
   [ -n "${kind_total[$kind]:-}" ] || continue
   echo "| … of them $kind | ${kind_total[$kind]} | ${kind_free[$kind]} | |"

@@ -9,7 +9,7 @@
 #   round(courses · 73/573), 8 of 63; seed 2 is the first whose held-out draw leaves the three
 #   shipped courses in training)
 #   DAGGER_ROUNDS=0  ROLLOUTS=200  DAGGER_EPOCHS=6  DAGGER_BATCH=32   (interim models, out/dagger_round*.onnx)
-#   EPOCHS=18 BATCH=32 SEED=0 DENSE=64,32  PYTHON=python3  OUT=models/expert.onnx
+#   EPOCHS=18 BATCH=32 SEED=1 DENSE=64,32  PYTHON=python3  OUT=models/expert.onnx
 # Steps:
 #   1. python3 -m venv .venv (repo root) if absent; pip install -r models/train/requirements.txt
 #   2. drivecoach dataset --out $DATA (1146 demonstrations over the shipped and 60 generated courses with disturbed hands; label = the expert's
@@ -29,7 +29,7 @@ MANEUVERS="${MANEUVERS:-1146}"
 DATASET_SEED="${DATASET_SEED:-2}"
 EPOCHS="${EPOCHS:-18}"
 BATCH="${BATCH:-32}"
-SEED="${SEED:-0}"
+SEED="${SEED:-1}"
 DENSE="${DENSE:-64,32}"
 OUT="${OUT:-models/expert.onnx}"
 DAGGER_ROUNDS="${DAGGER_ROUNDS:-0}"

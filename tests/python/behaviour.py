@@ -16,8 +16,9 @@ again when the synthetic drivers began planning through the free corridor
 (a new path planner and tracking: every synthetic-expert recording and the
 dataset changed on purpose; the CNN run did not), and again when the
 drivers' steering cap began counting understeer and the model was
-retrained on the mixed courses (the dataset and the CNN run changed on
-purpose; the synthetic-expert runs did not)."""
+retrained on the mixed courses with lanes among the features' references
+(the dataset and the CNN run changed on purpose; the synthetic-expert runs
+did not)."""
 
 import hashlib
 import json

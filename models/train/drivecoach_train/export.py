@@ -22,7 +22,9 @@ from onnx import TensorProto, helper, numpy_helper
 
 INPUT_NAME = "features_5x7"
 OUTPUT_NAME = "steering_wheel_angle_rad"
-MODEL_FORMAT = "drivecoach-expert/1"
+# Version 2: the features' references include lanes of boundary rows
+# (server/src/expert/features.rs); the server refuses version 1.
+MODEL_FORMAT = "drivecoach-expert/2"
 INPUT_LAYOUT = "NCHW, row r = features[permutations[r]]"
 OUTPUT_DESC = "steering-wheel angle, rad, positive = left"
 OPSET = 13

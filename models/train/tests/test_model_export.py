@@ -68,12 +68,12 @@ def test_metadata_present_and_parseable(trained):
               "metrics", "dense_widths"):
         json.loads(raw[k])
     ds = trained["res"]["ds"]
-    assert meta["drivecoach.format"] == "drivecoach-expert/1"
+    assert meta["drivecoach.format"] == "drivecoach-expert/2"
     assert meta["feature_names"] == ds.feature_names and len(meta["feature_units"]) == 7
     assert meta["permutations"] == ds.manifest["permutations"]
     assert meta["input_layout"] == "NCHW, row r = features[permutations[r]]"
     assert meta["output"] == "steering-wheel angle, rad, positive = left"
-    assert raw["dataset_seed"] == "3" and raw["drivecoach.format"] == "drivecoach-expert/1"
+    assert raw["dataset_seed"] == "3" and raw["drivecoach.format"] == "drivecoach-expert/2"
     assert meta["dataset_split"]["test_indices"] == sorted(ds.test.indices)
     assert meta["dataset_split"]["train_maneuvers"] == 8 and meta["dataset_split"]["test_maneuvers"] == 2
     assert meta["dense_widths"] == [16, 8]

@@ -23,8 +23,11 @@ use super::features::{
 };
 use super::{ExpertError, SpeedRange};
 
-/// The model format this server understands.
-pub const EXPERT_FORMAT: &str = "drivecoach-expert/1";
+/// The model format this server understands. Version 2: the features'
+/// references include lanes of boundary rows (`features::lanes`); a
+/// version-1 model was trained on set-only references, which agree on
+/// courses without rows but not on the ISO lanes, so it is refused by name.
+pub const EXPERT_FORMAT: &str = "drivecoach-expert/2";
 /// Name of the model's input.
 pub const INPUT_NAME: &str = "features_5x7";
 /// Name of the model's output.

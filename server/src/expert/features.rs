@@ -3,7 +3,7 @@
 //! | # | name                | unit      | definition |
 //! |---|---------------------|-----------|------------|
 //! | 1 | `lateral_state`     | flag      | 1 = turn left, 2 = turn right, 3 = straight |
-//! | 2 | `dy_cone_m`         | m         | f2 = y_cone − y_car |
+//! | 2 | `dy_cone_m`         | m         | f2 = y_cone − y_car (cone edge, or lane centre) |
 //! | 3 | `inv_dx_cone`       | 1/(1+m)   | f3 = 1 / (1 + (x_cone − x_car)) |
 //! | 4 | `speed_mps`         | m/s       | longitudinal speed |
 //! | 5 | `heading_rad`       | rad       | heading ψ |
@@ -22,9 +22,20 @@
 //!   *parallel* to the set: x_cone switches to the exit edge and the flag is 3.
 //!   In both phases y_cone is the set's edge on the pass side (`y_max_m` for a
 //!   left pass, `y_min_m` for a right pass) — the cone the driver must clear.
-//! * **Past the last set** the flag stays 3, y_cone stays the last set's pass
-//!   edge and x_cone becomes the finish line; once the head is past the
-//!   finish x_cone − x_car is clamped at 0 (f3 = 1) so f3 stays in (0, 1].
+//! * **Lanes.** Boundary rows (the ISO 3888 lanes, a generated course's
+//!   entry lane) are references too, where two rows form a lane ([`lanes`]:
+//!   rows overlapping in x, at most [`MAX_LANE_WIDTH_M`] apart, over the part
+//!   of the overlap no cone set touches). A lane is taken in x order among
+//!   the sets; its flag is 3 in both phases (the car drives straight through
+//!   it), x_cone is its entry line before it and its exit line in it, and
+//!   y_cone is midway between its rows. Rows along a set (the offset lane
+//!   above a set passed left) are not references: the set is. On a course
+//!   without boundary rows, such as the paper's slalom, there are no lanes
+//!   and the features are exactly the paper's rule above (tested).
+//! * **Past the last set** (and lane) the flag stays 3, y_cone stays the last
+//!   set's pass edge (a lane's centre if one came after it) and x_cone
+//!   becomes the finish line; once the head is past the finish x_cone − x_car
+//!   is clamped at 0 (f3 = 1) so f3 stays in (0, 1].
 //! * **Heading.** The paper measures the heading "relative to the y-axis" of
 //!   its simulator, whose course ran along that axis; our course runs along x,
 //!   so the same quantity is ψ from +x (0 = driving straight down the course,
@@ -46,7 +57,7 @@
 
 use serde::Serialize;
 
-use crate::sim::course::{Course, PassSide};
+use crate::sim::course::{ConeRow, Course, PassSide};
 use crate::sim::time::TICK_HZ;
 use crate::sim::vehicle::{VehicleParams, VehicleState};
 use crate::sim::wheel::WheelState;
@@ -106,7 +117,8 @@ pub enum LateralState {
 /// Which point of the course the features refer to.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct ConeReference {
-    /// Index of the set referred to (the last set once past all of them).
+    /// Index of the set referred to (the last set once past all of them;
+    /// for a lane, the set after it).
     pub set: usize,
     /// The flag.
     pub state: LateralState,
@@ -133,9 +145,111 @@ fn pass_edge_y(course: &Course, set: usize) -> f64 {
         })
 }
 
+/// Widest gap between two boundary rows that counts as a lane, m: the
+/// ISO 3888 lanes are 2.23–2.59 m, a generated entry lane 2.6–3.6 m.
+pub const MAX_LANE_WIDTH_M: f64 = 4.0;
+
+/// A lane of boundary rows the features refer to (module docs): an x range
+/// where two rows run on either side of the car, with no cone set there.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Lane {
+    /// Where both rows begin, m.
+    pub x_start_m: f64,
+    /// Where the first of them ends, m.
+    pub x_end_m: f64,
+    /// Midway between the rows (at the middle of the range), m.
+    pub y_centre_m: f64,
+}
+
+fn row_y_at(row: &ConeRow, x: f64) -> f64 {
+    let span = row.x_end_m - row.x_start_m;
+    if span.abs() < 1e-9 {
+        return 0.5 * (row.y_start_m + row.y_end_m);
+    }
+    let t = ((x - row.x_start_m) / span).clamp(0.0, 1.0);
+    row.y_start_m + t * (row.y_end_m - row.y_start_m)
+}
+
+/// The course's lanes in x order: every pair of boundary rows that
+/// overlap in x, are more than a cone apart and at most
+/// [`MAX_LANE_WIDTH_M`] apart, over the part of their overlap that no cone
+/// set's x range touches (a lane along a set is that set's business). A
+/// lane overlapping an earlier one is dropped. None on a course without
+/// boundary rows, such as the paper's slalom.
+pub fn lanes(course: &Course) -> Vec<Lane> {
+    let rows = &course.boundary_cones;
+    let mut out: Vec<Lane> = Vec::new();
+    for (i, a) in rows.iter().enumerate() {
+        for b in &rows[i + 1..] {
+            let lo = |r: &ConeRow| r.x_start_m.min(r.x_end_m);
+            let hi = |r: &ConeRow| r.x_start_m.max(r.x_end_m);
+            let mut x0 = lo(a).max(lo(b));
+            let mut x1 = hi(a).min(hi(b));
+            for set in &course.cone_sets {
+                if set.x_end_m <= x0 || set.x_start_m >= x1 {
+                    continue;
+                }
+                // A set over the overlap's start keeps the part after it,
+                // one inside it the part before it.
+                if set.x_start_m <= x0 {
+                    x0 = set.x_end_m.min(x1);
+                } else {
+                    x1 = set.x_start_m;
+                }
+            }
+            if x1 - x0 < 1e-9 {
+                continue;
+            }
+            let mid = 0.5 * (x0 + x1);
+            let (ya, yb) = (row_y_at(a, mid), row_y_at(b, mid));
+            let gap = (ya - yb).abs();
+            if gap <= 2.0 * course.cone_radius_m || gap > MAX_LANE_WIDTH_M {
+                continue;
+            }
+            out.push(Lane {
+                x_start_m: x0,
+                x_end_m: x1,
+                y_centre_m: 0.5 * (ya + yb),
+            });
+        }
+    }
+    out.sort_by(|p, q| p.x_start_m.total_cmp(&q.x_start_m));
+    let mut kept: Vec<Lane> = Vec::with_capacity(out.len());
+    for lane in out {
+        if kept.last().is_none_or(|k| lane.x_start_m >= k.x_end_m) {
+            kept.push(lane);
+        }
+    }
+    kept
+}
+
+fn lane_reference(lane: &Lane, head_x_m: f64, next_set: usize) -> ConeReference {
+    ConeReference {
+        set: next_set,
+        state: LateralState::Straight,
+        x_m: if head_x_m < lane.x_start_m {
+            lane.x_start_m
+        } else {
+            lane.x_end_m
+        },
+        y_m: lane.y_centre_m,
+    }
+}
+
 /// The start/end switching rule (see the module docs).
 pub fn cone_reference(course: &Course, head_x_m: f64) -> ConeReference {
+    let lanes = if course.boundary_cones.is_empty() {
+        Vec::new()
+    } else {
+        lanes(course)
+    };
+    let mut lane = lanes.iter().peekable();
     for (i, set) in course.cone_sets.iter().enumerate() {
+        while let Some(l) = lane.next_if(|l| l.x_start_m < set.x_start_m) {
+            if head_x_m < l.x_end_m {
+                return lane_reference(l, head_x_m, i);
+            }
+        }
         if head_x_m < set.x_start_m {
             let state = match set.pass {
                 PassSide::Left => LateralState::Left,
@@ -158,11 +272,18 @@ pub fn cone_reference(course: &Course, head_x_m: f64) -> ConeReference {
         }
     }
     let last = course.cone_sets.len().saturating_sub(1);
+    let mut y_m = pass_edge_y(course, last);
+    for l in lane {
+        if head_x_m < l.x_end_m {
+            return lane_reference(l, head_x_m, last);
+        }
+        y_m = l.y_centre_m;
+    }
     ConeReference {
         set: last,
         state: LateralState::Straight,
         x_m: course.finish_x_m,
-        y_m: pass_edge_y(course, last),
+        y_m,
     }
 }
 
@@ -266,6 +387,59 @@ mod tests {
             assert!((f[2] - f3).abs() < 1e-12, "f3 at x {hx}: {}", f[2]);
             assert_eq!(f[3], 10.0);
         }
+    }
+
+    fn iso3888_1() -> Course {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../courses/iso3888-1.json");
+        Course::load(std::path::Path::new(path)).unwrap()
+    }
+
+    #[test]
+    fn the_slalom_has_no_lanes() {
+        assert!(lanes(&course()).is_empty());
+    }
+
+    /// ISO 3888-1 (by hand from courses/iso3888-1.json): rows at y ±1.265
+    /// over x 0–15 (the entry lane, no set there), a row at y 4.945 along
+    /// set 1 (x 45–70) and one at −1.265 along set 2 (x 95–110). Only the
+    /// entry lane is a lane: centre y 0.
+    #[test]
+    fn lanes_and_references_on_iso3888_1() {
+        let c = iso3888_1();
+        let l = lanes(&c);
+        assert_eq!(l.len(), 1, "{l:?}");
+        assert_eq!((l[0].x_start_m, l[0].x_end_m), (0.0, 15.0));
+        assert!(l[0].y_centre_m.abs() < 1e-12);
+        let p = VehicleParams::default();
+        let w = WheelState::default();
+        let cases = [
+            // head x, head y, flag, f2, f3
+            (-10.0, 0.2, 3.0, -0.2, 1.0 / 11.0),
+            (5.0, -0.1, 3.0, 0.1, 1.0 / 11.0),
+            (15.0, 0.0, 1.0, 2.235, 1.0 / 31.0),
+            (50.0, 3.5, 3.0, 2.235 - 3.5, 1.0 / 21.0),
+            (80.0, 3.5, 2.0, 1.625 - 3.5, 1.0 / 16.0),
+            (112.0, 0.0, 3.0, 1.625, 1.0 / 4.0),
+        ];
+        for (hx, hy, flag, f2, f3) in cases {
+            let f = FeatureExtractor::new().extract(&c, &p, &car_at_head(&p, hx, hy), &w);
+            assert_eq!(f[0], flag, "flag at x {hx}");
+            assert!((f[1] - f2).abs() < 1e-12, "f2 at x {hx}: {}", f[1]);
+            assert!((f[2] - f3).abs() < 1e-12, "f3 at x {hx}: {}", f[2]);
+        }
+    }
+
+    #[test]
+    fn rows_on_one_side_or_far_apart_make_no_lane() {
+        let mut c = iso3888_1();
+        for r in &mut c.boundary_cones {
+            r.y_start_m *= 2.0;
+            r.y_end_m *= 2.0;
+        }
+        assert!(lanes(&c).is_empty(), "5.06 m apart is no lane");
+        c.boundary_cones[1].y_start_m = -2.53 + 0.2;
+        c.boundary_cones[1].y_end_m = -2.53 + 0.2;
+        assert!(lanes(&c).is_empty(), "0.2 m apart: two rows, one side");
     }
 
     #[test]
