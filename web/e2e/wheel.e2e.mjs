@@ -66,34 +66,41 @@ const now = (page) => page.evaluate(() => performance.now());
 const hold = (page, key, angleRad) => page.evaluate(([k, a]) => window.__fakeHid.hold(k, a == null ? null : window.__fakeHid.devices[k].rawOf(a)), [key, angleRad]);
 const holdRaw = (page, key, raw) => page.evaluate(([k, r]) => window.__fakeHid.hold(k, r), [key, raw]);
 
-/** The force (fraction of the peak) in force at time `t` from the log's force reports. */
-function forceAt(log, t) {
+/**
+ * The force (fraction of the peak) in force at time `t` from the log's force
+ * reports; with `before`, in force just before `t` (reports stamped `t` itself
+ * not counted). The page's clock ticks in 0.1 ms, so the stop's own zero report
+ * can carry the stop event's very time stamp; counted as "before", it made the
+ * force look off already (a CI failure).
+ */
+function forceAt(log, t, { before = false } = {}) {
   let f = 0;
   for (const e of log) {
-    if (e.t > t) break;
+    if (before ? e.t >= t : e.t > t) break;
     if (e.force != null) f = e.force;
   }
   return f;
 }
 
 /**
- * The force in force just before `t`: reports stamped `t` itself are not
- * counted. The page's clock ticks in 0.1 ms, so the stop's own zero report
- * can carry the stop event's very time stamp; counted as "before", it made
- * the force look off already (a CI failure).
+ * Waits until the force has kept one sign above half the peak for 250 ms. The
+ * rim's jump to a held angle is a burst of wheel rate, one of the CNN's
+ * inputs: for a tick or two its target leaps and the force swings through
+ * zero before it settles, so "the force is on" at one instant is not enough.
  */
-function forceBefore(log, t) {
-  let f = 0;
-  for (const e of log) {
-    if (e.t >= t) break;
-    if (e.force != null) f = e.force;
-  }
-  return f;
+async function steadyPull(page, key) {
+  const steady = (log, t) => {
+    const f = forceAt(log, t);
+    const since = forceAt(log, t - 250);
+    const recent = log.filter((e) => e.force != null && e.t > t - 250 && e.t <= t);
+    return Math.abs(f) > 0.5 && Math.abs(since) > 0.5 && Math.sign(since) === Math.sign(f) && recent.every((e) => Math.abs(e.force) > 0.5 && Math.sign(e.force) === Math.sign(f));
+  };
+  await poll(async () => { const t = await now(page); return steady(await fakeLog(page, key, t - 3000), t); }, { what: 'a steady pull' });
 }
 
 /** How long after `t0` the force reached zero (and stayed there until `until`), ms; throws if it was zero already. */
 function msToZero(log, t0, until = Infinity) {
-  const before = forceBefore(log, t0);
+  const before = forceAt(log, t0, { before: true });
   assert.ok(Math.abs(before) > 0.05, `the force was on before the stop (${before})`);
   const after = log.filter((e) => e.force != null && e.t >= t0 && e.t < until);
   const zero = after.find((e) => e.force === 0);
@@ -330,19 +337,9 @@ for (const [key, protocol] of [['pid', 'HID PID'], ['g29', 'Logitech classic']])
       await drivePhysical(page, server.url, { protocol, speed: 'pedals' });
       await poll(async () => (await stateFrames(page, (await now(page)) - 500)).some((f) => f.g), { what: 'guidance streams' });
       const target = (await stateFrames(page, (await now(page)) - 500)).filter((f) => f.g).at(-1).g.target_rad;
-      // The rim's jump to the held angle is a burst of wheel rate, one of the
-      // CNN's inputs: for a tick or two its target leaps and the force swings
-      // through zero before it settles. So the pull is on once the force has
-      // kept one sign above half the peak for 250 ms.
-      const steady = (log, t) => {
-        const f = forceAt(log, t);
-        const since = forceAt(log, t - 250);
-        const recent = log.filter((e) => e.force != null && e.t > t - 250 && e.t <= t);
-        return Math.abs(f) > 0.5 && Math.abs(since) > 0.5 && Math.sign(since) === Math.sign(f) && recent.every((e) => Math.abs(e.force) > 0.5 && Math.sign(e.force) === Math.sign(f));
-      };
       const pull = async () => {
         await hold(page, key, target + 40 * DEG);
-        await poll(async () => { const t = await now(page); return steady(await fakeLog(page, key, t - 3000), t); }, { what: 'a steady pull' });
+        await steadyPull(page, key);
       };
       // The stop's time is taken in the page when its event fires (capture phase, before the app's listeners).
       await page.evaluate(() => {
@@ -366,7 +363,7 @@ for (const [key, protocol] of [['pid', 'HID PID'], ['g29', 'Logitech classic']])
           t0 = await page.evaluate(() => window.__stopEventAt);
           assert.ok(t0 >= tBefore, 'the stop event was seen');
           log = await fakeLog(page, key, t0 - 3000);
-          if (Math.abs(forceBefore(log, t0)) > 0.05 || attempt === 5 || !(await stallBefore(t0))) break;
+          if (Math.abs(forceAt(log, t0, { before: true })) > 0.05 || attempt === 5 || !(await stallBefore(t0))) break;
           console.log(`${protocol}: ${name}: a stalled frame released the force before the stop; again (attempt ${attempt})`);
           await lift();
         }
@@ -400,7 +397,7 @@ test(`WebSocket drop and stream stall: zero force within ${ZERO_WITHIN_MS} ms (b
       try {
         await drivePhysical(page, own.url, { protocol });
         await hold(page, key, 40 * DEG);
-        await poll(async () => Math.abs(forceAt(await fakeLog(page, key, (await now(page)) - 3000), await now(page))) > 0.5, { what: 'the force on' });
+        await steadyPull(page, key);
         let t0;
         if (how === 'drop') {
           t0 = await now(page);

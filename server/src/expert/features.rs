@@ -178,11 +178,11 @@ fn row_y_at(row: &ConeRow, x: f64) -> f64 {
 /// boundary rows, such as the paper's slalom.
 pub fn lanes(course: &Course) -> Vec<Lane> {
     let rows = &course.boundary_cones;
+    let lo = |r: &ConeRow| r.x_start_m.min(r.x_end_m);
+    let hi = |r: &ConeRow| r.x_start_m.max(r.x_end_m);
     let mut out: Vec<Lane> = Vec::new();
     for (i, a) in rows.iter().enumerate() {
         for b in &rows[i + 1..] {
-            let lo = |r: &ConeRow| r.x_start_m.min(r.x_end_m);
-            let hi = |r: &ConeRow| r.x_start_m.max(r.x_end_m);
             let mut x0 = lo(a).max(lo(b));
             let mut x1 = hi(a).min(hi(b));
             for set in &course.cone_sets {
@@ -236,13 +236,9 @@ fn lane_reference(lane: &Lane, head_x_m: f64, next_set: usize) -> ConeReference 
     }
 }
 
-/// The start/end switching rule (see the module docs).
-pub fn cone_reference(course: &Course, head_x_m: f64) -> ConeReference {
-    let lanes = if course.boundary_cones.is_empty() {
-        Vec::new()
-    } else {
-        lanes(course)
-    };
+/// The start/end switching rule (see the module docs); `lanes` are the
+/// course's ([`lanes`]).
+pub fn cone_reference(course: &Course, lanes: &[Lane], head_x_m: f64) -> ConeReference {
     let mut lane = lanes.iter().peekable();
     for (i, set) in course.cone_sets.iter().enumerate() {
         while let Some(l) = lane.next_if(|l| l.x_start_m < set.x_start_m) {
@@ -287,16 +283,22 @@ pub fn cone_reference(course: &Course, head_x_m: f64) -> ConeReference {
     }
 }
 
-/// Computes the features tick by tick; holds the previous sample for the rates.
-#[derive(Debug, Clone, Default)]
+/// Computes the features tick by tick on one course; holds the previous
+/// sample for the rates.
+#[derive(Debug, Clone)]
 pub struct FeatureExtractor {
     previous: Option<(f64, f64)>,
+    /// The course's lanes, found once: a run's course does not change.
+    lanes: Vec<Lane>,
 }
 
 impl FeatureExtractor {
-    /// A fresh extractor (first tick uses the physical rates).
-    pub fn new() -> Self {
-        Self::default()
+    /// A fresh extractor for `course` (first tick uses the physical rates).
+    pub fn new(course: &Course) -> Self {
+        Self {
+            previous: None,
+            lanes: lanes(course),
+        }
     }
 
     /// Forget the previous sample (start of a run, or after a reset).
@@ -304,7 +306,8 @@ impl FeatureExtractor {
         self.previous = None;
     }
 
-    /// The features of this tick. Call exactly once per control tick.
+    /// The features of this tick on the course the extractor was made for.
+    /// Call exactly once per control tick.
     pub fn extract(
         &mut self,
         course: &Course,
@@ -313,7 +316,7 @@ impl FeatureExtractor {
         wheel: &WheelState,
     ) -> Features {
         let (head_x, head_y) = car_head(params, car);
-        let reference = cone_reference(course, head_x);
+        let reference = cone_reference(course, &self.lanes, head_x);
         let dx = (reference.x_m - head_x).max(0.0);
         let hz = f64::from(TICK_HZ);
         let (heading_rate, wheel_rate) = match self.previous {
@@ -380,7 +383,7 @@ mod tests {
             (285.0, 3.5, 3.0, -1.75, 1.0),
         ];
         for (hx, hy, flag, f2, f3) in cases {
-            let mut fx = FeatureExtractor::new();
+            let mut fx = FeatureExtractor::new(&c);
             let f = fx.extract(&c, &p, &car_at_head(&p, hx, hy), &w);
             assert_eq!(f[0], flag, "flag at x {hx}");
             assert!((f[1] - f2).abs() < 1e-12, "f2 at x {hx}: {}", f[1]);
@@ -390,8 +393,7 @@ mod tests {
     }
 
     fn iso3888_1() -> Course {
-        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../courses/iso3888-1.json");
-        Course::load(std::path::Path::new(path)).unwrap()
+        Course::builtin("iso3888-1").unwrap().unwrap()
     }
 
     #[test]
@@ -422,7 +424,7 @@ mod tests {
             (112.0, 0.0, 3.0, 1.625, 1.0 / 4.0),
         ];
         for (hx, hy, flag, f2, f3) in cases {
-            let f = FeatureExtractor::new().extract(&c, &p, &car_at_head(&p, hx, hy), &w);
+            let f = FeatureExtractor::new(&c).extract(&c, &p, &car_at_head(&p, hx, hy), &w);
             assert_eq!(f[0], flag, "flag at x {hx}");
             assert!((f[1] - f2).abs() < 1e-12, "f2 at x {hx}: {}", f[1]);
             assert!((f[2] - f3).abs() < 1e-12, "f3 at x {hx}: {}", f[2]);
@@ -457,7 +459,7 @@ mod tests {
     fn rates_are_differences_at_30_hz() {
         let c = course();
         let p = VehicleParams::default();
-        let mut fx = FeatureExtractor::new();
+        let mut fx = FeatureExtractor::new(&c);
         let mut car = car_at_head(&p, 10.0, 0.0);
         car.yaw_rate_radps = 0.7;
         let w = WheelState {

@@ -2,64 +2,65 @@
 //! can drive.
 
 use super::*;
-use crate::sim::course::PassSide;
+use crate::sim::course::{BUILTIN_COURSES, PassSide};
 
 fn slalom() -> Course {
     Course::default_slalom().unwrap_or_else(|e| panic!("{e}"))
 }
 
-/// The course files shipped in `courses/` (the repository's top level).
-fn shipped_courses() -> Vec<(String, Course)> {
-    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../courses");
-    let mut files: Vec<_> = std::fs::read_dir(&dir)
-        .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
-        .filter_map(Result::ok)
-        .map(|e| e.path())
-        .filter(|p| p.extension().is_some_and(|x| x == "json"))
-        .collect();
-    files.sort();
-    files
-        .into_iter()
-        .map(|p| {
-            let course = Course::load(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
-            (p.display().to_string(), course)
+/// The shipped courses (embedded in the binary from `courses/`).
+fn shipped_courses() -> Vec<Course> {
+    BUILTIN_COURSES
+        .iter()
+        .map(|(name, _)| {
+            Course::builtin(name)
+                .and_then(Result::ok)
+                .unwrap_or_else(|| panic!("built-in course {name}"))
         })
         .collect()
+}
+
+/// The check's verdict on `course` at `speeds_kmh` with the default seeds.
+fn check_at(course: &Course, speeds_kmh: &[f64]) -> Verdict {
+    let speeds = CheckSpeeds {
+        speeds_kmh: speeds_kmh.to_vec(),
+        seeds: DEFAULT_SEEDS,
+    };
+    check(course, &PlantParams::default(), &speeds)
 }
 
 #[test]
 fn every_shipped_course_but_iso3888_2_passes_the_check_experts_included() {
     let courses = shipped_courses();
-    let names: Vec<&str> = courses.iter().map(|(_, c)| c.name.as_str()).collect();
+    let names: Vec<&str> = courses.iter().map(|c| c.name.as_str()).collect();
     assert!(
         ["slalom", "iso3888-1", "iso3888-2"]
             .iter()
             .all(|n| names.contains(n)),
         "{names:?}"
     );
-    for (path, course) in courses.iter().filter(|(_, c)| c.name != "iso3888-2") {
-        let v = check(course, &PlantParams::default(), &CheckSpeeds::default());
-        assert!(v.is_drivable(), "{path}: {:#?}", v.describe(course));
-        assert_eq!(v.runs, 4 * 4 * DEFAULT_SEEDS as usize, "{path}");
+    for course in courses.iter().filter(|c| c.name != "iso3888-2") {
+        let v = check_at(course, &DEFAULT_SPEEDS_KMH);
+        assert!(
+            v.is_drivable(),
+            "{}: {:#?}",
+            course.name,
+            v.describe(course)
+        );
+        assert_eq!(v.runs, 4 * 4 * DEFAULT_SEEDS as usize, "{}", course.name);
     }
 }
 
 fn iso3888_2() -> Course {
-    shipped_courses()
-        .into_iter()
-        .map(|(_, c)| c)
-        .find(|c| c.name == "iso3888-2")
-        .unwrap_or_else(|| panic!("courses/iso3888-2.json is missing"))
+    Course::builtin("iso3888-2")
+        .and_then(Result::ok)
+        .unwrap_or_else(|| panic!("built-in course iso3888-2"))
 }
 
 #[test]
 fn iso3888_2_passes_the_check_up_to_45_kmh() {
     let course = iso3888_2();
-    let speeds = CheckSpeeds {
-        speeds_kmh: vec![15.0, 30.0, 45.0],
-        seeds: DEFAULT_SEEDS,
-    };
-    let v = check(&course, &PlantParams::default(), &speeds);
+    let v = check_at(&course, &[15.0, 30.0, 45.0]);
     assert!(v.is_drivable(), "{:#?}", v.describe(&course));
     assert_eq!(v.runs, 4 * 3 * DEFAULT_SEEDS as usize);
 }
@@ -68,11 +69,7 @@ fn iso3888_2_passes_the_check_up_to_45_kmh() {
 #[ignore = "d3 and d4 hit ISO 3888-2's exit lane at 60 km/h (docs/experts.md, What does not work)"]
 fn iso3888_2_passes_the_check_at_60_kmh() {
     let course = iso3888_2();
-    let speeds = CheckSpeeds {
-        speeds_kmh: vec![60.0],
-        seeds: DEFAULT_SEEDS,
-    };
-    let v = check(&course, &PlantParams::default(), &speeds);
+    let v = check_at(&course, &[60.0]);
     assert!(v.is_drivable(), "{:#?}", v.describe(&course));
 }
 

@@ -74,11 +74,12 @@ impl Run {
     pub fn new(course: Course, params: PlantParams, initial_speed_mps: f64) -> Self {
         let state = PlantState::at_start(&course, initial_speed_mps);
         let tracker = ConeHitTracker::new(&course);
+        let features = FeatureExtractor::new(&course);
         Self {
             course,
             params,
             state,
-            features: FeatureExtractor::new(),
+            features,
             tracker,
             hits: Vec::with_capacity(8),
             stats: RunStats {
