@@ -258,6 +258,10 @@ test("outside the CNN's trained speeds the HUD says so, and the review lists it"
   // The shipped model's range (models/README.md): 15–60 km/h.
   assert.match(await page.textContent('[data-k=untrained-speed]'), /expert trained on 15–60 km\/h/);
   await page.click('button[data-command=finish]');
+  // The finish is done (recorded and indexed) once the summary opens; leaving
+  // before it closed the socket mid-finish and the review could load the
+  // session without its events (a flake in the full suite).
+  await page.waitForSelector('dialog.summary[open]', { timeout: 15000 });
   await page.goto(`${server.url}/#/sessions/${encodeURIComponent(id)}`);
   await poll(async () => (await page.$$eval('table td', (tds) => tds.map((t) => t.textContent))).some((t) => /80 km\/h: outside the expert's 15–60 km\/h/.test(t)), { what: 'the event in the review' });
   assert.deepEqual(errors, []);
