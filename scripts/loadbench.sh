@@ -4,7 +4,8 @@
 # 30 Hz; reports the server's tick lateness p50/p99, CPU and RSS per
 # session. Usage: scripts/loadbench.sh [SESSIONS=200] [SECONDS=30] [EXPERT=cnn]
 # DRIVECOACH_BIN picks another server binary (to compare two builds side
-# by side); the session cap is raised to fit SESSIONS.
+# by side) and MODEL its model (an older build may not read today's model
+# format); the session cap is raised to fit SESSIONS.
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 SESSIONS="${1:-200}"
@@ -18,6 +19,7 @@ OUT="$DATA/server.out"
 printf '[limits]\nmax_live_sessions = %d\n' "$((SESSIONS + 16))" >"$DATA/config.toml"
 ulimit -n 8192 || true
 "$BIN" serve --addr 127.0.0.1:0 --data-dir "$DATA/sessions" --config "$DATA/config.toml" \
+  --model "${MODEL:-models/expert.onnx}" \
   --web-dir "$DATA/none" >"$OUT" 2>"${SERVER_LOG:-$DATA/server.log}" &
 PID=$!
 trap 'kill "$PID" 2>/dev/null || true; wait "$PID" 2>/dev/null || true; rm -rf "$DATA"' EXIT
