@@ -21,6 +21,9 @@ echo "== Rust tests"
 cargo build --release
 cargo test --release
 
+echo "== the index suite on PostgreSQL (a throwaway cluster: Debian's pg_virtualenv)"
+pg_virtualenv cargo test --release --test index -- --ignored
+
 echo "== web app: npm ci, generated types up to date, type check, unit tests, build"
 export DRIVECOACH_BIN="$PWD/target/release/drivecoach"
 (
@@ -35,9 +38,9 @@ export DRIVECOACH_BIN="$PWD/target/release/drivecoach"
 echo "== browser end-to-end tests (real server, Debian Chromium; screenshots in out/e2e/)"
 (cd web && npm run e2e)
 
-echo "== black-box tests against the binary (Python mcap reader, onnxruntime)"
+echo "== black-box tests against the binary (Python mcap reader, onnxruntime; PostgreSQL in a throwaway cluster)"
 export DRIVECOACH_BIN="$PWD/target/release/drivecoach"
-.venv/bin/python -m pytest -q tests/python
+pg_virtualenv .venv/bin/python -m pytest -q tests/python
 
 echo "== training pipeline tests"
 (cd models/train && ../../.venv/bin/python -m pytest -q tests)

@@ -89,6 +89,16 @@ pub enum ApiError {
     /// The request took longer than the server allows.
     #[error("the request took too long")]
     Timeout,
+    /// A service the server depends on (the session index's database)
+    /// does not answer; the source is logged, the client told which.
+    #[error("the {what} does not answer; try again shortly")]
+    Unavailable {
+        /// "session index".
+        what: &'static str,
+        /// Why, for the log.
+        #[source]
+        source: Box<dyn std::error::Error + Send + Sync>,
+    },
     /// A fault inside the server. The source is logged once, when the
     /// response is made; the client gets a generic message only.
     #[error("internal error")]
@@ -139,6 +149,7 @@ impl ApiError {
             ApiError::ShuttingDown => "shutting_down",
             ApiError::Timeout => "timeout",
             ApiError::UpgradeRequired(_) => "upgrade_required",
+            ApiError::Unavailable { .. } => "unavailable",
             ApiError::Internal(_) => "internal",
         }
     }
@@ -156,7 +167,9 @@ impl ApiError {
             ApiError::QuotaExceeded { .. } => StatusCode::TOO_MANY_REQUESTS,
             ApiError::StoreFull { .. } => StatusCode::INSUFFICIENT_STORAGE,
             ApiError::MethodNotAllowed { .. } => StatusCode::METHOD_NOT_ALLOWED,
-            ApiError::ShuttingDown => StatusCode::SERVICE_UNAVAILABLE,
+            ApiError::ShuttingDown | ApiError::Unavailable { .. } => {
+                StatusCode::SERVICE_UNAVAILABLE
+            }
             ApiError::Timeout => StatusCode::REQUEST_TIMEOUT,
             ApiError::UpgradeRequired(_) => StatusCode::UPGRADE_REQUIRED,
             ApiError::Internal(_) => StatusCode::INTERNAL_SERVER_ERROR,
@@ -171,9 +184,21 @@ impl ApiError {
         }
     }
 
-    /// An internal error, keeping its source for the log.
+    /// An internal error, keeping its source for the log; an index whose
+    /// database does not answer is [`ApiError::Unavailable`] instead.
     pub fn internal(e: impl Into<Box<dyn std::error::Error + Send + Sync>>) -> Self {
-        ApiError::Internal(e.into())
+        let e = e.into();
+        let unreachable = e
+            .downcast_ref::<crate::api::index::IndexError>()
+            .is_some_and(crate::api::index::IndexError::is_unavailable);
+        if unreachable {
+            ApiError::Unavailable {
+                what: "session index",
+                source: e,
+            }
+        } else {
+            ApiError::Internal(e)
+        }
     }
 }
 
@@ -203,6 +228,9 @@ impl IntoResponse for ApiError {
                     "internal error: {}",
                     chain(source.as_ref())
                 );
+            }
+            ApiError::Unavailable { source, .. } => {
+                tracing::error!(code = self.code(), "{self}: {}", chain(source.as_ref()));
             }
             ApiError::ShuttingDown => {}
             e if status.is_server_error() => tracing::error!(code = e.code(), "{e}"),

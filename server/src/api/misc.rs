@@ -21,9 +21,24 @@ use aide::OperationOutput;
 use aide::generate::GenContext;
 use aide::openapi::{MediaType, Operation, Response as ApiResponse};
 
-/// `GET /healthz`.
-pub async fn healthz() -> &'static str {
-    "ok"
+/// `GET /healthz`: `ok` when the session index answers a query and the
+/// recording store's dir is there; 503 `unavailable` naming which does not.
+pub async fn healthz(State(state): State<AppState>) -> ApiResult<&'static str> {
+    let (index, store) = (state.index.clone(), state.store.clone());
+    super::sessions::blocking(move || {
+        index.version().map_err(|e| ApiError::Unavailable {
+            what: "session index",
+            source: e.into(),
+        })?;
+        std::fs::metadata(store.dir())
+            .map_err(|e| ApiError::Unavailable {
+                what: "recording store",
+                source: e.into(),
+            })
+            .map(drop)
+    })
+    .await?;
+    Ok("ok")
 }
 
 /// The content type of `/metrics`.

@@ -47,7 +47,7 @@ use crate::expert::cnn::CnnModel;
 use auth::{Auth, Tickets};
 use config::ServerConfig;
 use hub::Hub;
-use index::Index;
+use index::{Index, IndexTarget};
 use metrics::Metrics;
 use runs::Runs;
 
@@ -108,16 +108,30 @@ pub enum StartError {
 }
 
 impl AppState {
-    /// Open the data dir and its index, repair what a crash left behind,
-    /// and build the state.
+    /// Open the data dir and its SQLite index, repair what a crash left
+    /// behind, and build the state.
     pub fn open(
         data_dir: &Path,
         config: ServerConfig,
         model: Option<Arc<CnnModel>>,
         web_dir: Option<PathBuf>,
     ) -> Result<Self, StartError> {
+        let index = IndexTarget::Sqlite(data_dir.join(store::INDEX_FILE));
+        Self::open_at(data_dir, &index, config, model, web_dir)
+    }
+
+    /// [`AppState::open`] with the index at `index` (an SQLite file or a
+    /// PostgreSQL database); PostgreSQL needs the runtime entered.
+    pub fn open_at(
+        data_dir: &Path,
+        index: &IndexTarget,
+        config: ServerConfig,
+        model: Option<Arc<CnnModel>>,
+        web_dir: Option<PathBuf>,
+    ) -> Result<Self, StartError> {
         let store = Store::open(data_dir)?;
-        let index = Index::open(&data_dir.join(store::INDEX_FILE))?;
+        let index = Index::connect(index)?;
+        tracing::info!(engine = index.engine(), "session index open");
         let recovery = recover::recover(&store, &index)?;
         if !recovery.repaired.is_empty() || !recovery.damaged.is_empty() {
             tracing::warn!(

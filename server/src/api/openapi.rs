@@ -34,7 +34,7 @@ fn routes() -> ApiRouter<AppState> {
     ApiRouter::new()
         .api_route(
             "/healthz",
-            get_with(misc::healthz, |o| o.summary("Liveness: `ok`").tag("server")),
+            get_with(misc::healthz, |o| o.summary("Health: `ok` when the session index answers and the recording store is there, else 503 `unavailable`").tag("server")),
         )
         .api_route(
             "/metrics",

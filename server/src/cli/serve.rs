@@ -10,8 +10,10 @@ use std::sync::Arc;
 use anyhow::Context;
 
 use crate::api::config::ServerConfig;
+use crate::api::index::IndexTarget;
 use crate::api::{AppState, run as serve};
 use crate::expert::cnn::CnnModel;
+use crate::recording::store::INDEX_FILE;
 
 /// Arguments of `drivecoach serve`.
 #[derive(Debug, clap::Args)]
@@ -22,6 +24,11 @@ pub struct ServeArgs {
     /// Where recordings and the session index live.
     #[arg(long, default_value = "sessions")]
     pub data_dir: PathBuf,
+    /// The session index: an SQLite file (default: `index.sqlite3` in the
+    /// data dir) or `postgres://user:password@host:port/dbname`, a
+    /// PostgreSQL database (created tables are migrated at start).
+    #[arg(long, value_name = "FILE|postgres://…")]
+    pub index: Option<String>,
     /// ONNX expert model; if the file is absent the server runs with the
     /// synthetic experts only (`expert: "d1"`…`"d4"`).
     #[arg(long, default_value = "models/expert.onnx")]
@@ -87,8 +94,18 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
         .context("starting the async runtime")?;
     // The state starts the session slots' tasks: inside the runtime.
     let entered = runtime.enter();
-    let state = AppState::open(&args.data_dir, config, model, Some(args.web_dir.clone()))
-        .with_context(|| format!("opening the data dir {}", args.data_dir.display()))?;
+    let index = args.index.as_deref().map_or_else(
+        || IndexTarget::Sqlite(args.data_dir.join(INDEX_FILE)),
+        IndexTarget::parse,
+    );
+    let state = AppState::open_at(
+        &args.data_dir,
+        &index,
+        config,
+        model,
+        Some(args.web_dir.clone()),
+    )
+    .with_context(|| format!("opening the data dir {}", args.data_dir.display()))?;
     drop(entered);
     runtime.block_on(async move {
         let listener = tokio::net::TcpListener::bind(&args.addr)

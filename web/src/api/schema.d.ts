@@ -1173,7 +1173,7 @@ export interface paths {
             path?: never;
             cookie?: never;
         };
-        /** Liveness: `ok` */
+        /** Health: `ok` when the session index answers and the recording store is there, else 503 `unavailable` */
         get: {
             parameters: {
                 query?: never;
@@ -1190,6 +1190,15 @@ export interface paths {
                     };
                     content: {
                         "text/plain; charset=utf-8": unknown;
+                    };
+                };
+                /** @description an error: `{ error: { code, message } }` with a stable code */
+                default: {
+                    headers: {
+                        [name: string]: unknown;
+                    };
+                    content: {
+                        "application/json": components["schemas"]["ErrorBody"];
                     };
                 };
             };

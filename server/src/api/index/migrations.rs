@@ -1,14 +1,16 @@
 //! The index's schema migrations, applied in order at open, each in its own
-//! transaction (`PRAGMA user_version` counts them), and the back-fills that
-//! go with them.
+//! transaction with the schema version it reaches, and the back-fills that
+//! go with them. One text for both engines: `TEXT` and `BIGINT` columns
+//! (SQLite reads `BIGINT` as its `BIGINT`, so the SQLite files the first
+//! versions created with `BIGINT` are the same schema), `ALTER TABLE …
+//! ADD COLUMN`, plain indexes.
 
-use rusqlite::{Connection, params};
-
-use super::{IndexError, assisted_of, guidance_of, json_col, passed_of, settings_of};
+use super::db::{Conn, Db};
+use super::postgres::MIGRATION_LOCK;
+use super::{IndexError, assisted_of, guidance_of, json_col, mode_of, passed_of, settings_of};
 use crate::session::messages::SummaryRecord;
-use crate::session::spec::Mode;
 
-/// Schema migrations; entry `k` takes `user_version` from `k` to `k + 1`.
+/// Schema migrations; entry `k` takes the schema version from `k` to `k + 1`.
 pub const MIGRATIONS: &[&str] = &[
     // 1: sessions and runs.
     "CREATE TABLE sessions (
@@ -17,7 +19,7 @@ pub const MIGRATIONS: &[&str] = &[
         trainee TEXT NOT NULL,
         mode TEXT NOT NULL,
         course TEXT NOT NULL,
-        created_at_ms INTEGER NOT NULL,
+        created_at_ms BIGINT NOT NULL,
         state TEXT NOT NULL,
         settings TEXT NOT NULL,
         summary TEXT,
@@ -28,31 +30,31 @@ pub const MIGRATIONS: &[&str] = &[
      CREATE TABLE runs (
         id TEXT PRIMARY KEY NOT NULL,
         owner TEXT NOT NULL,
-        created_at_ms INTEGER NOT NULL,
+        created_at_ms BIGINT NOT NULL,
         body TEXT NOT NULL
      );",
     // 2: recording size, for listings.
-    "ALTER TABLE sessions ADD COLUMN recording_bytes INTEGER;",
+    "ALTER TABLE sessions ADD COLUMN recording_bytes BIGINT;",
     // 3: assessment and training programs. `guidance` (the mode's name),
     // `passed` and `assisted` are filters copied from the settings and the
     // summary (back-filled by `backfill_3`); a session driven as a step
     // of a program names it.
     "ALTER TABLE sessions ADD COLUMN guidance TEXT;
-     ALTER TABLE sessions ADD COLUMN passed INTEGER;
-     ALTER TABLE sessions ADD COLUMN assisted INTEGER;
+     ALTER TABLE sessions ADD COLUMN passed BIGINT;
+     ALTER TABLE sessions ADD COLUMN assisted BIGINT;
      ALTER TABLE sessions ADD COLUMN program_id TEXT;
-     ALTER TABLE sessions ADD COLUMN program_step INTEGER;
+     ALTER TABLE sessions ADD COLUMN program_step BIGINT;
      CREATE INDEX sessions_program ON sessions (program_id, trainee);
      CREATE TABLE programs (
         id TEXT PRIMARY KEY NOT NULL,
         owner TEXT NOT NULL,
-        created_at_ms INTEGER NOT NULL,
+        created_at_ms BIGINT NOT NULL,
         body TEXT NOT NULL
      );
      CREATE TABLE enrolments (
         program_id TEXT NOT NULL REFERENCES programs (id) ON DELETE CASCADE,
         trainee TEXT NOT NULL,
-        enrolled_at_ms INTEGER NOT NULL,
+        enrolled_at_ms BIGINT NOT NULL,
         PRIMARY KEY (program_id, trainee)
      );",
 ];
@@ -60,39 +62,49 @@ pub const MIGRATIONS: &[&str] = &[
 /// Fill migration 3's columns of the rows it found: the guidance from the
 /// settings, passed and assisted from the summary (old summaries have
 /// neither: the columns stay empty).
-fn backfill_3(tx: &rusqlite::Transaction<'_>) -> Result<(), IndexError> {
-    let rows: Vec<(String, Mode, String, Option<String>)> = {
-        let mut stmt = tx.prepare("SELECT id, mode, settings, summary FROM sessions")?;
-        stmt.query_map([], |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?, r.get(3)?)))?
-            .collect::<Result<_, _>>()?
-    };
-    let mut update =
-        tx.prepare("UPDATE sessions SET guidance = ?2, passed = ?3, assisted = ?4 WHERE id = ?1")?;
-    for (id, mode, settings, summary) in rows {
-        let guidance = settings_of(mode, &settings)
+fn backfill_3(c: &mut dyn Conn) -> Result<(), IndexError> {
+    let rows = c.query("SELECT id, mode, settings, summary FROM sessions", &[])?;
+    for r in rows {
+        let guidance = mode_of(&r.text(1, "mode")?)
+            .and_then(|mode| settings_of(mode, &r.text(2, "settings")?))
             .map(|s| guidance_of(&s).name())
             .ok();
-        let summary: Option<SummaryRecord> = json_col("summary", summary).unwrap_or(None);
-        update.execute(params![
-            id,
-            guidance,
-            summary.as_ref().and_then(passed_of),
-            summary.as_ref().and_then(assisted_of),
-        ])?;
+        let summary: Option<SummaryRecord> =
+            json_col("summary", r.opt_text(3, "summary")?).unwrap_or(None);
+        c.execute(
+            "UPDATE sessions SET guidance = $2, passed = $3, assisted = $4 WHERE id = $1",
+            &[
+                r.text(0, "id")?.into(),
+                guidance.into(),
+                summary.as_ref().and_then(passed_of).into(),
+                summary.as_ref().and_then(assisted_of).into(),
+            ],
+        )?;
     }
     Ok(())
 }
 
-pub(super) fn migrate(conn: &mut Connection) -> Result<(), IndexError> {
-    let version: i64 = conn.pragma_query_value(None, "user_version", |r| r.get(0))?;
-    for (k, sql) in MIGRATIONS.iter().enumerate().skip(version.max(0) as usize) {
-        let tx = conn.transaction()?;
-        tx.execute_batch(sql)?;
-        if k + 1 == 3 {
-            backfill_3(&tx)?;
+/// Bring the schema to `target` (at most the latest), one migration per
+/// transaction; each transaction reads the version afresh under the
+/// migration lock, so replicas opening one PostgreSQL index together apply
+/// each migration once.
+pub(super) fn migrate(db: &Db, target: usize) -> Result<(), IndexError> {
+    let target = target.min(MIGRATIONS.len());
+    loop {
+        let applied = db.transaction(Some(MIGRATION_LOCK), |c| {
+            let version = c.schema_version()?.max(0) as usize;
+            let Some(sql) = MIGRATIONS.get(version).filter(|_| version < target) else {
+                return Ok(false);
+            };
+            c.batch(sql)?;
+            if version + 1 == 3 {
+                backfill_3(c)?;
+            }
+            c.set_schema_version(version as i64 + 1)?;
+            Ok(true)
+        })?;
+        if !applied {
+            return Ok(());
         }
-        tx.pragma_update(None, "user_version", k as i64 + 1)?;
-        tx.commit()?;
     }
-    Ok(())
 }

@@ -1,17 +1,15 @@
-//! The session index: an SQLite file in the data dir holding each
-//! session's metadata, settings, state and summary metrics, and each
-//! automated run. The schema is versioned with `PRAGMA user_version`;
-//! [`MIGRATIONS`] are applied in order, each in its own transaction, so an
-//! older data dir is upgraded in place. Synchronous: callers in async code
-//! use `spawn_blocking`.
+//! The session index: each session's metadata, settings, state and
+//! summary metrics, each automated run, the training programs. Two
+//! engines behind one interface ([`db::Db`]): an SQLite file in the data
+//! dir (the default: nothing else to run) or a PostgreSQL database that
+//! several replicas share (`--index postgres://…`). The statements, their
+//! decoding and the [`MIGRATIONS`] are the same for both; the schema is
+//! versioned and migrated in place at open, each migration in its own
+//! transaction. Synchronous: callers in async code use `spawn_blocking`.
 
 use std::path::Path;
-use std::sync::{Arc, Mutex};
 
-use rusqlite::{Connection, OptionalExtension, params};
 use serde::{Deserialize, Serialize};
-
-use rusqlite::types::{FromSql, FromSqlError, FromSqlResult, ToSql, ToSqlOutput, ValueRef};
 
 use super::settings::SessionSettings;
 use crate::guidance::{AuthorityMode, GuidanceConfig};
@@ -20,38 +18,40 @@ use crate::session::machine::SessionState;
 use crate::session::messages::SummaryRecord;
 use crate::session::spec::{GuidanceChoice, Mode, SpeedSpec};
 
+pub mod db;
 mod migrations;
+pub mod postgres;
 mod programs;
+pub mod sqlite;
+use db::{Db, Row, Value};
 pub use migrations::MIGRATIONS;
 use migrations::migrate;
 pub use programs::{Enrolment, ProgramRow};
 
-impl ToSql for Mode {
-    fn to_sql(&self) -> rusqlite::Result<ToSqlOutput<'_>> {
-        Ok(ToSqlOutput::from(self.name()))
+impl From<Mode> for Value {
+    fn from(m: Mode) -> Self {
+        Value::from(m.name())
     }
 }
 
-impl FromSql for Mode {
-    fn column_result(value: ValueRef<'_>) -> FromSqlResult<Self> {
-        let name = value.as_str()?;
-        Mode::parse(name)
-            .ok_or_else(|| FromSqlError::Other(format!("unknown mode `{name}`").into()))
+impl From<SessionState> for Value {
+    fn from(st: SessionState) -> Self {
+        Value::from(st.name())
     }
 }
 
-impl ToSql for SessionState {
-    fn to_sql(&self) -> rusqlite::Result<ToSqlOutput<'_>> {
-        Ok(ToSqlOutput::from(self.name()))
-    }
+fn mode_of(name: &str) -> Result<Mode, IndexError> {
+    Mode::parse(name).ok_or_else(|| IndexError::Decode {
+        column: "mode",
+        why: format!("unknown mode `{name}`"),
+    })
 }
 
-impl FromSql for SessionState {
-    fn column_result(value: ValueRef<'_>) -> FromSqlResult<Self> {
-        let name = value.as_str()?;
-        SessionState::parse(name)
-            .ok_or_else(|| FromSqlError::Other(format!("unknown session state `{name}`").into()))
-    }
+fn state_of(name: &str) -> Result<SessionState, IndexError> {
+    SessionState::parse(name).ok_or_else(|| IndexError::Decode {
+        column: "state",
+        why: format!("unknown session state `{name}`"),
+    })
 }
 
 /// Settings of a row, typed. Rows written before the settings were typed
@@ -101,8 +101,33 @@ fn guidance_field(v: &serde_json::Value) -> GuidanceConfig {
 #[derive(Debug, thiserror::Error)]
 pub enum IndexError {
     /// SQLite.
-    #[error("session index: {0}")]
+    #[error("session index (SQLite): {0}")]
     Sql(#[from] rusqlite::Error),
+    /// PostgreSQL.
+    #[error("session index (PostgreSQL): {0}")]
+    Postgres(#[from] tokio_postgres::Error),
+    /// No PostgreSQL connection could be had from the pool.
+    #[error("session index (PostgreSQL): no connection: {0}")]
+    Pool(#[from] deadpool_postgres::PoolError),
+    /// The index's address is not one.
+    #[error("session index: {0}")]
+    Config(String),
+    /// The database did not answer at start.
+    #[error("session index: PostgreSQL at {at} does not answer: {why}")]
+    Unreachable {
+        /// host:port/dbname (no password).
+        at: String,
+        /// The driver's reason.
+        why: String,
+    },
+    /// A stored value does not decode.
+    #[error("session index: bad value in {column}: {why}")]
+    Decode {
+        /// Column.
+        column: &'static str,
+        /// What was wrong.
+        why: String,
+    },
     /// A stored JSON column does not decode.
     #[error("session index: bad JSON in {column}: {source}")]
     Json {
@@ -114,6 +139,18 @@ pub enum IndexError {
     /// A thread holding the connection panicked.
     #[error("session index: connection poisoned")]
     Poisoned,
+}
+
+impl IndexError {
+    /// The database is not there (refused, closed, no connection to be
+    /// had), as opposed to a statement or a value being wrong.
+    pub fn is_unavailable(&self) -> bool {
+        match self {
+            Self::Pool(_) | Self::Unreachable { .. } => true,
+            Self::Postgres(e) => e.is_closed() || e.as_db_error().is_none(),
+            _ => false,
+        }
+    }
 }
 
 /// One session's row.
@@ -190,10 +227,31 @@ pub struct Filter {
     pub limit: u32,
 }
 
+/// Where the index is kept.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum IndexTarget {
+    /// An SQLite file.
+    Sqlite(std::path::PathBuf),
+    /// A PostgreSQL URL, `postgres://user:password@host:port/dbname`.
+    Postgres(String),
+}
+
+impl IndexTarget {
+    /// `postgres://…` or `postgresql://…` is PostgreSQL; anything else is
+    /// an SQLite file's path.
+    pub fn parse(s: &str) -> Self {
+        if s.starts_with("postgres://") || s.starts_with("postgresql://") {
+            Self::Postgres(s.to_owned())
+        } else {
+            Self::Sqlite(s.into())
+        }
+    }
+}
+
 /// The index.
 #[derive(Debug, Clone)]
 pub struct Index {
-    conn: Arc<Mutex<Connection>>,
+    db: Db,
 }
 
 fn json_col<T: serde::de::DeserializeOwned>(
@@ -206,61 +264,38 @@ fn json_col<T: serde::de::DeserializeOwned>(
 
 const SESSION_COLUMNS: &str = "id, owner, trainee, mode, course, created_at_ms, state, settings, summary, run_id, recording_bytes, program_id, program_step";
 
-type RawRow = (
-    String,
-    String,
-    String,
-    Mode,
-    String,
-    i64,
-    SessionState,
-    String,
-    Option<String>,
-    Option<String>,
-    Option<i64>,
-    Option<String>,
-    Option<i64>,
-);
-
-fn raw(r: &rusqlite::Row<'_>) -> rusqlite::Result<RawRow> {
-    Ok((
-        r.get(0)?,
-        r.get(1)?,
-        r.get(2)?,
-        r.get(3)?,
-        r.get(4)?,
-        r.get(5)?,
-        r.get(6)?,
-        r.get(7)?,
-        r.get(8)?,
-        r.get(9)?,
-        r.get(10)?,
-        r.get(11)?,
-        r.get(12)?,
-    ))
+fn bad_id(column: &'static str) -> impl Fn(crate::recording::store::InvalidId) -> IndexError {
+    move |e| IndexError::Decode {
+        column,
+        why: e.to_string(),
+    }
 }
 
-fn decode(r: RawRow) -> Result<SessionRow, IndexError> {
-    let bad_id = |_| IndexError::Sql(rusqlite::Error::InvalidQuery);
+/// A row of [`SESSION_COLUMNS`].
+fn decode(r: &Row) -> Result<SessionRow, IndexError> {
+    let mode = mode_of(&r.text(3, "mode")?)?;
     Ok(SessionRow {
-        id: SessionId::parse(&r.0).map_err(bad_id)?,
-        owner: r.1,
-        trainee: r.2,
-        mode: r.3,
-        course: r.4,
-        created_at_ms: r.5,
-        state: r.6,
-        settings: settings_of(r.3, &r.7)?,
-        summary: json_col("summary", r.8)?,
+        id: SessionId::parse(&r.text(0, "id")?).map_err(bad_id("id"))?,
+        owner: r.text(1, "owner")?,
+        trainee: r.text(2, "trainee")?,
+        mode,
+        course: r.text(4, "course")?,
+        created_at_ms: r.int(5, "created_at_ms")?,
+        state: state_of(&r.text(6, "state")?)?,
+        settings: settings_of(mode, &r.text(7, "settings")?)?,
+        summary: json_col("summary", r.opt_text(8, "summary")?)?,
         run_id: r
-            .9
+            .opt_text(9, "run_id")?
             .map(|s| SessionId::parse(&s))
             .transpose()
-            .map_err(bad_id)?,
-        recording_bytes: r.10.map(|b| b.max(0) as u64),
-        program: match (r.11, r.12) {
+            .map_err(bad_id("run_id"))?,
+        recording_bytes: r.opt_int(10, "recording_bytes")?.map(|b| b.max(0) as u64),
+        program: match (
+            r.opt_text(11, "program_id")?,
+            r.opt_int(12, "program_step")?,
+        ) {
             (Some(p), Some(step)) => Some(ProgramStep {
-                program_id: SessionId::parse(&p).map_err(bad_id)?,
+                program_id: SessionId::parse(&p).map_err(bad_id("program_id"))?,
                 step: step.max(0) as usize,
             }),
             _ => None,
@@ -268,40 +303,90 @@ fn decode(r: RawRow) -> Result<SessionRow, IndexError> {
     })
 }
 
+fn json_text<T: Serialize>(column: &'static str, v: &T) -> Result<String, IndexError> {
+    serde_json::to_string(v).map_err(|source| IndexError::Json { column, source })
+}
+
+/// Add or replace a session's row (an upsert both engines know).
+const PUT_SESSION: &str = "INSERT INTO sessions (id, owner, trainee, mode, course, created_at_ms, state, settings, summary, run_id, recording_bytes, program_id, program_step, guidance, passed, assisted)
+     VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13, $14, $15, $16)
+     ON CONFLICT (id) DO UPDATE SET owner = excluded.owner, trainee = excluded.trainee,
+       mode = excluded.mode, course = excluded.course, created_at_ms = excluded.created_at_ms,
+       state = excluded.state, settings = excluded.settings, summary = excluded.summary,
+       run_id = excluded.run_id, recording_bytes = excluded.recording_bytes,
+       program_id = excluded.program_id, program_step = excluded.program_step,
+       guidance = excluded.guidance, passed = excluded.passed, assisted = excluded.assisted";
+
 impl Index {
-    /// Open (create, migrate) the index at `path`.
+    /// Open (create, migrate) the index at `target`. PostgreSQL is driven
+    /// on the current tokio runtime (call this inside one).
+    pub fn connect(target: &IndexTarget) -> Result<Self, IndexError> {
+        match target {
+            IndexTarget::Sqlite(path) => Self::open(path),
+            IndexTarget::Postgres(url) => {
+                let handle = tokio::runtime::Handle::try_current().map_err(|_| {
+                    IndexError::Config("PostgreSQL needs the server's runtime".into())
+                })?;
+                Self::postgres(url, handle)
+            }
+        }
+    }
+
+    /// Open (create, migrate) the SQLite index at `path`.
     pub fn open(path: &Path) -> Result<Self, IndexError> {
-        Self::from_connection(Connection::open(path)?)
+        Self::sqlite_at(path, MIGRATIONS.len())
     }
 
-    /// An index in memory (tests).
+    /// An SQLite index in memory (tests).
     pub fn in_memory() -> Result<Self, IndexError> {
-        Self::from_connection(Connection::open_in_memory()?)
+        Self::migrated(Db::Sqlite(sqlite::Sqlite::in_memory()?), MIGRATIONS.len())
     }
 
-    fn from_connection(mut conn: Connection) -> Result<Self, IndexError> {
-        // WAL: readers do not block the writer; NORMAL sync is durable
-        // enough for an index that can be rebuilt from the recordings.
-        conn.pragma_update(None, "journal_mode", "WAL")?;
-        conn.pragma_update(None, "synchronous", "NORMAL")?;
-        conn.busy_timeout(std::time::Duration::from_secs(5))?;
-        migrate(&mut conn)?;
-        Ok(Self {
-            conn: Arc::new(Mutex::new(conn)),
-        })
+    /// Connect to (and migrate) the PostgreSQL index at `url`, driven on
+    /// `handle`'s runtime.
+    pub fn postgres(url: &str, handle: tokio::runtime::Handle) -> Result<Self, IndexError> {
+        Self::postgres_at(url, handle, MIGRATIONS.len())
     }
 
-    fn with<T>(
-        &self,
-        f: impl FnOnce(&Connection) -> Result<T, IndexError>,
-    ) -> Result<T, IndexError> {
-        let conn = self.conn.lock().map_err(|_| IndexError::Poisoned)?;
-        f(&conn)
+    /// The SQLite index at `path`, migrated only as far as schema
+    /// `version` (upgrade tests build an older index this way).
+    pub fn sqlite_at(path: &Path, version: usize) -> Result<Self, IndexError> {
+        Self::migrated(Db::Sqlite(sqlite::Sqlite::open(path)?), version)
+    }
+
+    /// The PostgreSQL index at `url`, migrated only as far as schema
+    /// `version` (upgrade tests).
+    pub fn postgres_at(
+        url: &str,
+        handle: tokio::runtime::Handle,
+        version: usize,
+    ) -> Result<Self, IndexError> {
+        Self::migrated(
+            Db::Postgres(postgres::Postgres::connect(url, handle)?),
+            version,
+        )
+    }
+
+    fn migrated(db: Db, version: usize) -> Result<Self, IndexError> {
+        migrate(&db, version)?;
+        Ok(Self { db })
+    }
+
+    /// The engine's name (`sqlite`, `postgres`).
+    pub fn engine(&self) -> &'static str {
+        self.db.engine()
+    }
+
+    /// Run one statement as it is (tests write rows as an older version
+    /// did; maintenance). `$1`… placeholders, bound to `params`.
+    pub fn execute_raw(&self, sql: &str, params: &[Value]) -> Result<u64, IndexError> {
+        self.db.run(|c| c.execute(sql, params))
     }
 
     /// The schema version in force.
     pub fn version(&self) -> Result<i64, IndexError> {
-        self.with(|c| Ok(c.pragma_query_value(None, "user_version", |r| r.get(0))?))
+        self.db
+            .transaction(Some(postgres::MIGRATION_LOCK), |c| c.schema_version())
     }
 
     /// Add (or replace) a session.
@@ -309,52 +394,39 @@ impl Index {
         let summary = row
             .summary
             .as_ref()
-            .map(serde_json::to_string)
-            .transpose()
-            .map_err(|source| IndexError::Json {
-                column: "summary",
-                source,
-            })?;
-        self.with(|c| {
-            c.execute(
-                &format!(
-                    "INSERT OR REPLACE INTO sessions ({SESSION_COLUMNS}, guidance, passed, assisted) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, ?16)"
-                ),
-                params![
-                    row.id.to_string(),
-                    row.owner,
-                    row.trainee,
-                    row.mode,
-                    row.course,
-                    row.created_at_ms,
-                    row.state,
-                    serde_json::to_string(&row.settings).map_err(|source| IndexError::Json {
-                        column: "settings",
-                        source,
-                    })?,
-                    summary,
-                    row.run_id.map(|r| r.to_string()),
-                    row.recording_bytes.map(|b| b as i64),
-                    row.program.map(|p| p.program_id.to_string()),
-                    row.program.map(|p| p.step as i64),
-                    guidance_of(&row.settings).name(),
-                    row.summary.as_ref().and_then(passed_of),
-                    row.summary.as_ref().and_then(assisted_of),
-                ],
-            )?;
-            Ok(())
-        })
+            .map(|s| json_text("summary", s))
+            .transpose()?;
+        let params = [
+            row.id.to_string().into(),
+            row.owner.as_str().into(),
+            row.trainee.as_str().into(),
+            row.mode.into(),
+            row.course.as_str().into(),
+            row.created_at_ms.into(),
+            row.state.into(),
+            json_text("settings", &row.settings)?.into(),
+            summary.into(),
+            row.run_id.map(|r| r.to_string()).into(),
+            row.recording_bytes.map(|b| b as i64).into(),
+            row.program.map(|p| p.program_id.to_string()).into(),
+            row.program.map(|p| p.step as i64).into(),
+            guidance_of(&row.settings).name().into(),
+            row.summary.as_ref().and_then(passed_of).into(),
+            row.summary.as_ref().and_then(assisted_of).into(),
+        ];
+        self.db.run(|c| c.execute(PUT_SESSION, &params)).map(drop)
     }
 
     /// Change a session's state.
     pub fn set_state(&self, id: SessionId, state: SessionState) -> Result<(), IndexError> {
-        self.with(|c| {
-            c.execute(
-                "UPDATE sessions SET state = ?2 WHERE id = ?1",
-                params![id.to_string(), state],
-            )?;
-            Ok(())
-        })
+        self.db
+            .run(|c| {
+                c.execute(
+                    "UPDATE sessions SET state = $2 WHERE id = $1",
+                    &[id.to_string().into(), state.into()],
+                )
+            })
+            .map(drop)
     }
 
     /// Record the end of a session.
@@ -365,95 +437,87 @@ impl Index {
         summary: &SummaryRecord,
         recording_bytes: Option<u64>,
     ) -> Result<(), IndexError> {
-        let summary_text = serde_json::to_string(summary).map_err(|source| IndexError::Json {
-            column: "summary",
-            source,
-        })?;
-        self.with(|c| {
-            c.execute(
-                "UPDATE sessions SET state = ?2, summary = ?3, recording_bytes = ?4, passed = ?5, assisted = ?6 WHERE id = ?1",
-                params![
-                    id.to_string(),
-                    state,
-                    summary_text,
-                    recording_bytes.map(|b| b as i64),
-                    passed_of(summary),
-                    assisted_of(summary),
-                ],
-            )?;
-            Ok(())
-        })
+        let params = [
+            id.to_string().into(),
+            state.into(),
+            json_text("summary", summary)?.into(),
+            recording_bytes.map(|b| b as i64).into(),
+            passed_of(summary).into(),
+            assisted_of(summary).into(),
+        ];
+        self.db
+            .run(|c| {
+                c.execute(
+                    "UPDATE sessions SET state = $2, summary = $3, recording_bytes = $4, passed = $5, assisted = $6 WHERE id = $1",
+                    &params,
+                )
+            })
+            .map(drop)
     }
 
     /// One session.
     pub fn get(&self, id: SessionId) -> Result<Option<SessionRow>, IndexError> {
-        let r = self.with(|c| {
-            Ok(c.query_row(
-                &format!("SELECT {SESSION_COLUMNS} FROM sessions WHERE id = ?1"),
-                [id.to_string()],
-                raw,
-            )
-            .optional()?)
-        })?;
-        r.map(decode).transpose()
+        let sql = format!("SELECT {SESSION_COLUMNS} FROM sessions WHERE id = $1");
+        self.db
+            .run(|c| c.query_opt(&sql, &[id.to_string().into()]))?
+            .as_ref()
+            .map(decode)
+            .transpose()
     }
 
     /// Sessions matching `f`, newest first.
     pub fn list(&self, f: &Filter) -> Result<Vec<SessionRow>, IndexError> {
-        let rows = self.with(|c| {
-            let mut stmt = c.prepare_cached(&format!(
-                "SELECT {SESSION_COLUMNS} FROM sessions
-                 WHERE (?1 IS NULL OR owner = ?1) AND (?2 IS NULL OR trainee = ?2)
-                   AND (?3 IS NULL OR mode = ?3) AND (?4 IS NULL OR created_at_ms >= ?4)
-                   AND (?5 IS NULL OR created_at_ms < ?5)
-                   AND (?7 IS NULL OR course = ?7) AND (?8 IS NULL OR guidance = ?8)
-                   AND (?9 IS NULL OR passed = ?9) AND (?10 IS NULL OR assisted = ?10)
-                   AND (?11 IS NULL OR program_id = ?11)
-                 ORDER BY created_at_ms DESC, id LIMIT ?6"
-            ))?;
-            let rows = stmt
-                .query_map(
-                    params![
-                        f.owner,
-                        f.trainee,
-                        f.mode,
-                        f.since_ms,
-                        f.until_ms,
-                        f.limit,
-                        f.course,
-                        f.guidance.map(GuidanceChoice::name),
-                        f.passed,
-                        f.assisted,
-                        f.program_id.map(|p| p.to_string()),
-                    ],
-                    raw,
-                )?
-                .collect::<Result<Vec<_>, _>>()?;
-            Ok(rows)
-        })?;
-        rows.into_iter().map(decode).collect()
+        let sql = format!(
+            "SELECT {SESSION_COLUMNS} FROM sessions
+             WHERE (CAST($1 AS TEXT) IS NULL OR owner = $1) AND (CAST($2 AS TEXT) IS NULL OR trainee = $2)
+               AND (CAST($3 AS TEXT) IS NULL OR mode = $3) AND (CAST($4 AS BIGINT) IS NULL OR created_at_ms >= $4)
+               AND (CAST($5 AS BIGINT) IS NULL OR created_at_ms < $5)
+               AND (CAST($6 AS TEXT) IS NULL OR course = $6) AND (CAST($7 AS TEXT) IS NULL OR guidance = $7)
+               AND (CAST($8 AS BIGINT) IS NULL OR passed = $8) AND (CAST($9 AS BIGINT) IS NULL OR assisted = $9)
+               AND (CAST($10 AS TEXT) IS NULL OR program_id = $10)
+             ORDER BY created_at_ms DESC, id LIMIT $11"
+        );
+        let params = [
+            f.owner.clone().into(),
+            f.trainee.clone().into(),
+            f.mode.into(),
+            f.since_ms.into(),
+            f.until_ms.into(),
+            f.course.clone().into(),
+            f.guidance.map(GuidanceChoice::name).into(),
+            f.passed.into(),
+            f.assisted.into(),
+            f.program_id.map(|p| p.to_string()).into(),
+            i64::from(f.limit).into(),
+        ];
+        let rows = self.db.run(|c| c.query(&sql, &params))?;
+        rows.iter().map(decode).collect()
     }
 
     /// Sessions the index says are not over (after a crash: none is live).
     pub fn unfinished(&self) -> Result<Vec<SessionId>, IndexError> {
-        let ids: Vec<String> = self.with(|c| {
-            let mut stmt = c.prepare(
+        let rows = self.db.run(|c| {
+            c.query(
                 "SELECT id FROM sessions WHERE state NOT IN ('finished', 'aborted') ORDER BY id",
-            )?;
-            let ids = stmt
-                .query_map([], |r| r.get(0))?
-                .collect::<Result<Vec<_>, _>>()?;
-            Ok(ids)
+                &[],
+            )
         })?;
-        Ok(ids
+        Ok(rows
             .iter()
-            .filter_map(|s| SessionId::parse(s).ok())
+            .filter_map(|r| r.text(0, "id").ok())
+            .filter_map(|s| SessionId::parse(&s).ok())
             .collect())
     }
 
     /// Remove a session's row.
     pub fn delete(&self, id: SessionId) -> Result<bool, IndexError> {
-        self.with(|c| Ok(c.execute("DELETE FROM sessions WHERE id = ?1", [id.to_string()])? > 0))
+        let n = self.db.run(|c| {
+            c.execute(
+                "DELETE FROM sessions WHERE id = $1",
+                &[id.to_string().into()],
+            )
+        })?;
+        Ok(n > 0)
     }
 
     /// Store a run (its whole status document).
@@ -464,17 +528,22 @@ impl Index {
         created_at_ms: i64,
         body: &T,
     ) -> Result<(), IndexError> {
-        let body = serde_json::to_string(body).map_err(|source| IndexError::Json {
-            column: "runs.body",
-            source,
-        })?;
-        self.with(|c| {
-            c.execute(
-                "INSERT OR REPLACE INTO runs (id, owner, created_at_ms, body) VALUES (?1, ?2, ?3, ?4)",
-                params![id.to_string(), owner, created_at_ms, body],
-            )?;
-            Ok(())
-        })
+        let params = [
+            id.to_string().into(),
+            owner.into(),
+            created_at_ms.into(),
+            json_text("runs.body", body)?.into(),
+        ];
+        self.db
+            .run(|c| {
+                c.execute(
+                    "INSERT INTO runs (id, owner, created_at_ms, body) VALUES ($1, $2, $3, $4)
+                     ON CONFLICT (id) DO UPDATE SET owner = excluded.owner,
+                       created_at_ms = excluded.created_at_ms, body = excluded.body",
+                    &params,
+                )
+            })
+            .map(drop)
     }
 
     /// One run's status document and owner.
@@ -482,21 +551,19 @@ impl Index {
         &self,
         id: SessionId,
     ) -> Result<Option<(String, T)>, IndexError> {
-        let r: Option<(String, String)> = self.with(|c| {
-            Ok(c.query_row(
-                "SELECT owner, body FROM runs WHERE id = ?1",
-                [id.to_string()],
-                |r| Ok((r.get(0)?, r.get(1)?)),
+        let row = self.db.run(|c| {
+            c.query_opt(
+                "SELECT owner, body FROM runs WHERE id = $1",
+                &[id.to_string().into()],
             )
-            .optional()?)
         })?;
-        r.map(|(owner, body)| {
-            serde_json::from_str(&body)
-                .map(|b| (owner, b))
-                .map_err(|source| IndexError::Json {
+        row.map(|r| {
+            let body =
+                json_col("runs.body", r.opt_text(1, "runs.body")?)?.ok_or(IndexError::Decode {
                     column: "runs.body",
-                    source,
-                })
+                    why: "NULL".into(),
+                })?;
+            Ok((r.text(0, "runs.owner")?, body))
         })
         .transpose()
     }
@@ -507,19 +574,16 @@ impl Index {
         owner: Option<&str>,
         limit: u32,
     ) -> Result<Vec<T>, IndexError> {
-        let bodies: Vec<String> = self.with(|c| {
-            let mut stmt = c.prepare_cached(
-                "SELECT body FROM runs WHERE (?1 IS NULL OR owner = ?1) ORDER BY created_at_ms DESC, id LIMIT ?2",
-            )?;
-            let rows = stmt
-                .query_map(params![owner, limit], |r| r.get(0))?
-                .collect::<Result<Vec<_>, _>>()?;
-            Ok(rows)
+        let rows = self.db.run(|c| {
+            c.query(
+                "SELECT body FROM runs WHERE (CAST($1 AS TEXT) IS NULL OR owner = $1) ORDER BY created_at_ms DESC, id LIMIT $2",
+                &[owner.into(), i64::from(limit).into()],
+            )
         })?;
-        bodies
-            .iter()
-            .map(|b| {
-                serde_json::from_str(b).map_err(|source| IndexError::Json {
+        rows.iter()
+            .map(|r| {
+                let body = r.text(0, "runs.body")?;
+                serde_json::from_str(&body).map_err(|source| IndexError::Json {
                     column: "runs.body",
                     source,
                 })
