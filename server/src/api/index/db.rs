@@ -74,16 +74,37 @@ impl Row {
         })
     }
 
-    /// A text column that may be NULL.
-    pub fn opt_text(&self, k: usize, column: &'static str) -> Result<Option<String>, IndexError> {
+    /// Column `k`, NULL as `None`, else what `pick` takes from it.
+    fn opt<T>(
+        &self,
+        k: usize,
+        column: &'static str,
+        expected: &str,
+        pick: impl FnOnce(&Value) -> Option<T>,
+    ) -> Result<Option<T>, IndexError> {
         match self.at(k, column)? {
             Value::Null => Ok(None),
-            Value::Text(s) => Ok(Some(s.clone())),
-            other => Err(IndexError::Decode {
+            v => pick(v).map(Some).ok_or_else(|| IndexError::Decode {
                 column,
-                why: format!("expected text, found {other:?}"),
+                why: format!("expected {expected}, found {v:?}"),
             }),
         }
+    }
+
+    /// A text column that may be NULL.
+    pub fn opt_text(&self, k: usize, column: &'static str) -> Result<Option<String>, IndexError> {
+        self.opt(k, column, "text", |v| match v {
+            Value::Text(s) => Some(s.clone()),
+            _ => None,
+        })
+    }
+
+    /// An integer column that may be NULL.
+    pub fn opt_int(&self, k: usize, column: &'static str) -> Result<Option<i64>, IndexError> {
+        self.opt(k, column, "an integer", |v| match v {
+            Value::Int(i) => Some(*i),
+            _ => None,
+        })
     }
 
     /// A text column.
@@ -92,18 +113,6 @@ impl Row {
             column,
             why: "NULL where text is required".into(),
         })
-    }
-
-    /// An integer column that may be NULL.
-    pub fn opt_int(&self, k: usize, column: &'static str) -> Result<Option<i64>, IndexError> {
-        match self.at(k, column)? {
-            Value::Null => Ok(None),
-            Value::Int(v) => Ok(Some(*v)),
-            other => Err(IndexError::Decode {
-                column,
-                why: format!("expected an integer, found {other:?}"),
-            }),
-        }
     }
 
     /// An integer column.

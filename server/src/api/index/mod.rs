@@ -19,9 +19,11 @@ use crate::session::messages::SummaryRecord;
 use crate::session::spec::{GuidanceChoice, Mode, SpeedSpec};
 
 pub mod db;
+mod documents;
 mod migrations;
 pub mod postgres;
 mod programs;
+mod runs;
 pub mod sqlite;
 use db::{Db, Row, Value};
 pub use migrations::MIGRATIONS;
@@ -518,77 +520,6 @@ impl Index {
             )
         })?;
         Ok(n > 0)
-    }
-
-    /// Store a run (its whole status document).
-    pub fn put_run<T: Serialize>(
-        &self,
-        id: SessionId,
-        owner: &str,
-        created_at_ms: i64,
-        body: &T,
-    ) -> Result<(), IndexError> {
-        let params = [
-            id.to_string().into(),
-            owner.into(),
-            created_at_ms.into(),
-            json_text("runs.body", body)?.into(),
-        ];
-        self.db
-            .run(|c| {
-                c.execute(
-                    "INSERT INTO runs (id, owner, created_at_ms, body) VALUES ($1, $2, $3, $4)
-                     ON CONFLICT (id) DO UPDATE SET owner = excluded.owner,
-                       created_at_ms = excluded.created_at_ms, body = excluded.body",
-                    &params,
-                )
-            })
-            .map(drop)
-    }
-
-    /// One run's status document and owner.
-    pub fn get_run<T: serde::de::DeserializeOwned>(
-        &self,
-        id: SessionId,
-    ) -> Result<Option<(String, T)>, IndexError> {
-        let row = self.db.run(|c| {
-            c.query_opt(
-                "SELECT owner, body FROM runs WHERE id = $1",
-                &[id.to_string().into()],
-            )
-        })?;
-        row.map(|r| {
-            let body =
-                json_col("runs.body", r.opt_text(1, "runs.body")?)?.ok_or(IndexError::Decode {
-                    column: "runs.body",
-                    why: "NULL".into(),
-                })?;
-            Ok((r.text(0, "runs.owner")?, body))
-        })
-        .transpose()
-    }
-
-    /// Runs, newest first (of one owner if given).
-    pub fn list_runs<T: serde::de::DeserializeOwned>(
-        &self,
-        owner: Option<&str>,
-        limit: u32,
-    ) -> Result<Vec<T>, IndexError> {
-        let rows = self.db.run(|c| {
-            c.query(
-                "SELECT body FROM runs WHERE (CAST($1 AS TEXT) IS NULL OR owner = $1) ORDER BY created_at_ms DESC, id LIMIT $2",
-                &[owner.into(), i64::from(limit).into()],
-            )
-        })?;
-        rows.iter()
-            .map(|r| {
-                let body = r.text(0, "runs.body")?;
-                serde_json::from_str(&body).map_err(|source| IndexError::Json {
-                    column: "runs.body",
-                    source,
-                })
-            })
-            .collect()
     }
 }
 

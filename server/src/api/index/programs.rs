@@ -6,7 +6,8 @@
 use serde::{Deserialize, Serialize};
 
 use super::db::Row;
-use super::{Index, IndexError, bad_id, json_col};
+use super::documents::Documents;
+use super::{Index, IndexError, bad_id};
 use crate::recording::store::SessionId;
 use crate::training::program::Program;
 /// A stored program.
@@ -40,38 +41,20 @@ fn program_row(r: &Row) -> Result<ProgramRow, IndexError> {
         id: SessionId::parse(&r.text(0, "programs.id")?).map_err(bad_id("programs.id"))?,
         owner: r.text(1, "programs.owner")?,
         created_at_ms: r.int(2, "programs.created_at_ms")?,
-        program: json_col("programs.body", Some(r.text(3, "programs.body")?))?.ok_or(
-            IndexError::Decode {
-                column: "programs.body",
-                why: "NULL".into(),
-            },
-        )?,
+        program: Documents::Programs.body(r, 3)?,
     })
 }
 
 impl Index {
     /// Add (or replace) a program.
     pub fn put_program(&self, row: &ProgramRow) -> Result<(), IndexError> {
-        let body = serde_json::to_string(&row.program).map_err(|source| IndexError::Json {
-            column: "programs.body",
-            source,
-        })?;
-        let params = [
-            row.id.to_string().into(),
-            row.owner.as_str().into(),
-            row.created_at_ms.into(),
-            body.into(),
-        ];
-        self.db
-            .run(|c| {
-                c.execute(
-                    "INSERT INTO programs (id, owner, created_at_ms, body) VALUES ($1, $2, $3, $4)
-                     ON CONFLICT (id) DO UPDATE SET owner = excluded.owner,
-                       created_at_ms = excluded.created_at_ms, body = excluded.body",
-                    &params,
-                )
-            })
-            .map(drop)
+        self.put_document(
+            Documents::Programs,
+            row.id,
+            &row.owner,
+            row.created_at_ms,
+            &row.program,
+        )
     }
 
     /// One program.
