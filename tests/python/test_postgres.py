@@ -95,7 +95,7 @@ def test_sessions_runs_and_recordings_through_a_postgres_index(pg_server, tmp_pa
     # The migrations ran in PostgreSQL: its own version table says so.
     version = subprocess.run(psql + ["-c", "SELECT version FROM drivecoach_schema"],
                              check=True, capture_output=True, text=True).stdout.strip()
-    assert version == "3", version
+    assert version == "4", version
 
     status, run = pg_server.json("POST", "/api/runs", {
         "mode": "autopilot", "expert": "d1", "trials": 3, "seed": 4,

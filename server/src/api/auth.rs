@@ -8,28 +8,28 @@
 //! Also the access rules that follow from a caller's role. Tokens and
 //! tickets are never logged.
 
-use std::collections::HashMap;
-use std::sync::Mutex;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use aide::OperationInput;
 use axum::extract::FromRequestParts;
 use axum::http::HeaderMap;
 use axum::http::request::Parts;
 use schemars::JsonSchema;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use subtle::{ConditionallySelectable, ConstantTimeEq};
 
 use super::AppState;
 use super::config::{AuthConfig, AuthMode, Role, TokenEntry};
 use super::error::ApiError;
+use super::index::Index;
+use super::sessions::now_ms;
 use crate::recording::store::SessionId;
 
 /// The name every caller has in local mode.
 pub const LOCAL_NAME: &str = "local";
 
 /// An authenticated caller.
-#[derive(Debug, Clone, PartialEq, Eq, Serialize, JsonSchema)]
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
 pub struct Caller {
     /// Name (owner of the sessions it creates).
     pub name: String,
@@ -123,36 +123,32 @@ impl FromRequestParts<AppState> for Caller {
 /// How long a WebSocket ticket is valid.
 pub const TICKET_TTL: Duration = Duration::from_secs(30);
 
-/// Most unused tickets held at once (each is a few hundred bytes).
-pub const MAX_TICKETS: usize = 4096;
-
-/// What a ticket stands for.
-#[derive(Debug, Clone)]
-struct Ticket {
-    caller: Caller,
-    session: SessionId,
-    expires: Instant,
-}
+/// Most unused tickets held at once, over all replicas (each is a row of
+/// a few hundred bytes; expired ones are removed by the heartbeat sweep).
+pub const MAX_TICKETS: i64 = 4096;
 
 /// Short-lived, single-use WebSocket tickets: a caller authenticated by its
 /// header asks for one for a session, then opens the socket with
-/// `?ticket=`, so a long-lived token never sits in a URL.
-#[derive(Debug, Default)]
+/// `?ticket=`, so a long-lived token never sits in a URL. They live in the
+/// index, so a ticket issued by one replica opens a socket on another
+/// (a load balancer need not be sticky); redeeming deletes the row in the
+/// same statement that reads it. Blocking: call off the async threads.
+#[derive(Debug, Clone)]
 pub struct Tickets {
-    held: Mutex<HashMap<String, Ticket>>,
+    index: Index,
 }
 
 impl Tickets {
-    fn held(&self) -> std::sync::MutexGuard<'_, HashMap<String, Ticket>> {
-        self.held.lock().unwrap_or_else(|p| p.into_inner())
+    /// Tickets kept in `index`.
+    pub fn new(index: Index) -> Self {
+        Self { index }
     }
 
     /// A new ticket for `caller` on `session`, valid for [`TICKET_TTL`].
     pub fn issue(&self, caller: &Caller, session: SessionId) -> Result<String, ApiError> {
-        let now = Instant::now();
-        let mut held = self.held();
-        held.retain(|_, t| t.expires > now);
-        if held.len() >= MAX_TICKETS {
+        let now = now_ms();
+        let held = self.index.purge_tickets(now).map_err(ApiError::internal)?;
+        if held >= MAX_TICKETS {
             return Err(ApiError::QuotaExceeded {
                 message: format!("{MAX_TICKETS} WebSocket tickets are waiting to be used"),
                 retry_after_s: TICKET_TTL.as_secs(),
@@ -164,29 +160,29 @@ impl Tickets {
             uuid::Uuid::new_v4().simple(),
             uuid::Uuid::new_v4().simple()
         );
-        held.insert(
-            ticket.clone(),
-            Ticket {
-                caller: caller.clone(),
-                session,
-                expires: now + TICKET_TTL,
-            },
-        );
+        let who = serde_json::to_string(caller).map_err(ApiError::internal)?;
+        let expires = now + TICKET_TTL.as_millis() as i64;
+        self.index
+            .put_ticket(&ticket, session, &who, expires)
+            .map_err(ApiError::internal)?;
         Ok(ticket)
     }
 
     /// Use a ticket up: its caller, if it is unexpired and for `session`.
     pub fn redeem(&self, ticket: &str, session: SessionId) -> Result<Caller, ApiError> {
-        let now = Instant::now();
-        let mut held = self.held();
-        let t = held.remove(ticket);
-        held.retain(|_, t| t.expires > now);
-        drop(held);
-        let t = t.ok_or(ApiError::Unauthorized)?;
-        if t.expires <= now || t.session != session {
+        // Only our own spelling reaches the index.
+        if ticket.len() != 64 || !ticket.bytes().all(|b| b.is_ascii_hexdigit()) {
             return Err(ApiError::Unauthorized);
         }
-        Ok(t.caller)
+        let t = self
+            .index
+            .take_ticket(ticket)
+            .map_err(ApiError::internal)?
+            .ok_or(ApiError::Unauthorized)?;
+        if t.expires_ms <= now_ms() || t.session != session {
+            return Err(ApiError::Unauthorized);
+        }
+        serde_json::from_str(&t.caller).map_err(|_| ApiError::Unauthorized)
     }
 }
 
@@ -261,7 +257,7 @@ mod tests {
 
     #[test]
     fn tickets_are_single_use_and_bound_to_their_session() {
-        let tickets = Tickets::default();
+        let tickets = Tickets::new(Index::in_memory().unwrap_or_else(|e| panic!("{e}")));
         let tom = Caller {
             name: "tom".into(),
             role: Role::Trainee,

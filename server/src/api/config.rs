@@ -25,6 +25,13 @@
 //! runs_per_caller = 4        # queued and running
 //! trials_per_caller_per_hour = 5000
 //! min_free_disk_mib = 256    # new sessions and runs refused below it (0: off)
+//!
+//! [replica]                  # several servers on one PostgreSQL index (README)
+//! name = "a"                 # stable across restarts; default "local" (or --replica)
+//! url = "http://10.0.0.5:8080"  # where the other replicas reach it (or --advertise)
+//! heartbeat_s = 2.0
+//! stale_after_s = 15.0       # a replica silent this long is taken for dead
+//! run_batch = 8              # trials a run worker takes from the queue at once
 //! ```
 
 use std::path::Path;
@@ -118,6 +125,81 @@ impl Default for Limits {
     }
 }
 
+/// `[replica]`: this server as one of several sharing an index.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ReplicaConfig {
+    /// Its name, stable across restarts (a restarted replica recovers the
+    /// sessions and trials recorded under it). Default `local`.
+    pub name: Option<String>,
+    /// Where the other replicas reach it; default `http://` and the
+    /// address it listens on.
+    pub url: Option<String>,
+    /// Seconds between heartbeats.
+    pub heartbeat_s: f64,
+    /// Seconds without a heartbeat after which the other replicas take it
+    /// for dead (close its sessions, take back its trials).
+    pub stale_after_s: f64,
+    /// Trials a run worker takes from the queue at once (stepped in
+    /// lockstep; more is faster on one replica, fewer spreads a run wider).
+    pub run_batch: usize,
+}
+
+impl Default for ReplicaConfig {
+    fn default() -> Self {
+        Self {
+            name: None,
+            url: None,
+            heartbeat_s: 2.0,
+            stale_after_s: 15.0,
+            run_batch: 8,
+        }
+    }
+}
+
+impl ReplicaConfig {
+    /// The name in force.
+    pub fn name(&self) -> &str {
+        self.name
+            .as_deref()
+            .unwrap_or(super::index::DEFAULT_REPLICA)
+    }
+
+    fn validate(&self) -> Result<(), ConfigError> {
+        let bad = |m: &str| Err(ConfigError::Invalid(m.to_owned()));
+        if !(self.heartbeat_s.is_finite() && self.heartbeat_s >= 0.05) {
+            return bad("replica.heartbeat_s must be at least 0.05");
+        }
+        if !(self.stale_after_s.is_finite() && self.stale_after_s >= 2.0 * self.heartbeat_s) {
+            return bad("replica.stale_after_s must be at least twice replica.heartbeat_s");
+        }
+        if self.run_batch == 0 || self.run_batch > 256 {
+            return bad("replica.run_batch must be 1 to 256");
+        }
+        let name = self.name();
+        if name.is_empty()
+            || name.len() > MAX_NAME_CHARS
+            || !name
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || "-_.:".contains(c))
+        {
+            return Err(ConfigError::Invalid(format!(
+                "replica name `{}` must be 1 to {MAX_NAME_CHARS} of A-Z a-z 0-9 - _ . :",
+                name.chars().take(80).collect::<String>()
+            )));
+        }
+        if let Some(url) = &self.url
+            && !(url.starts_with("http://") || url.starts_with("https://"))
+        {
+            return Err(ConfigError::Invalid(format!(
+                "replica url `{}` must start with http:// or https://",
+                url.chars().take(200).collect::<String>()
+            )));
+        }
+        Ok(())
+    }
+}
+
 /// The whole file.
 #[derive(Debug, Clone, Default, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -130,6 +212,8 @@ pub struct ServerConfig {
     pub limits: Limits,
     /// Per-caller quotas and the disk floor.
     pub quotas: QuotaConfig,
+    /// This server as a replica.
+    pub replica: ReplicaConfig,
 }
 
 /// Why a configuration is refused.
@@ -201,6 +285,7 @@ impl ServerConfig {
                 )));
             }
         }
+        self.replica.validate()?;
         if self.limits.run_workers == 0 || self.limits.max_live_sessions == 0 {
             return Err(ConfigError::Invalid(
                 "limits.run_workers and limits.max_live_sessions must be at least 1".into(),

@@ -45,6 +45,18 @@ pub struct Metrics {
     pub recording_dropped: Counter,
     /// Automated trials run.
     pub trials: Counter,
+    /// Trials this replica took from the queue.
+    pub trials_claimed: Counter,
+    /// Trials of silent replicas this replica put back in the queue.
+    pub trials_requeued: Counter,
+    /// Sessions of silent replicas this replica marked aborted.
+    pub sessions_reaped: Counter,
+    /// Heartbeats the index refused.
+    pub heartbeat_failures: Counter,
+    /// WebSockets proxied to the replica that owns their session.
+    pub ws_proxied: Counter,
+    /// `replica` = this replica's name (value 1), to tell scrapes apart.
+    pub replica_info: Family<TripLabels, Gauge>,
 }
 
 impl Default for Metrics {
@@ -68,6 +80,12 @@ impl Metrics {
             ws_connections: Gauge::default(),
             recording_dropped: Counter::default(),
             trials: Counter::default(),
+            trials_claimed: Counter::default(),
+            trials_requeued: Counter::default(),
+            sessions_reaped: Counter::default(),
+            heartbeat_failures: Counter::default(),
+            ws_proxied: Counter::default(),
+            replica_info: Family::default(),
             registry: Registry::default(),
         };
         registry.register("sessions_live", "Live sessions", m.sessions_live.clone());
@@ -108,7 +126,44 @@ impl Metrics {
             m.recording_dropped.clone(),
         );
         registry.register("trials", "Automated trials run", m.trials.clone());
+        registry.register(
+            "trials_claimed",
+            "Automated trials this replica took from the queue",
+            m.trials_claimed.clone(),
+        );
+        registry.register(
+            "trials_requeued",
+            "Trials of silent replicas put back in the queue by this replica",
+            m.trials_requeued.clone(),
+        );
+        registry.register(
+            "sessions_reaped",
+            "Sessions of silent replicas marked aborted by this replica",
+            m.sessions_reaped.clone(),
+        );
+        registry.register(
+            "heartbeat_failures",
+            "Heartbeats the index refused",
+            m.heartbeat_failures.clone(),
+        );
+        registry.register(
+            "ws_proxied",
+            "WebSockets proxied to the replica that owns their session",
+            m.ws_proxied.clone(),
+        );
+        registry.register(
+            "replica",
+            "This replica (label `replica`, value 1)",
+            m.replica_info.clone(),
+        );
         Self { registry, ..m }
+    }
+
+    /// Name this replica in the exposition.
+    pub fn set_replica(&self, name: &str) {
+        self.replica_info
+            .get_or_create(&vec![("replica".to_owned(), name.to_owned())])
+            .set(1);
     }
 
     /// Count a watchdog trip.

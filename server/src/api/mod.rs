@@ -24,8 +24,10 @@ pub mod misc;
 pub mod openapi;
 pub mod programs;
 pub mod protocol;
+pub mod proxy;
 pub mod quotas;
 pub mod recover;
+pub mod replica;
 pub mod review;
 pub mod runs;
 pub mod sessions;
@@ -49,7 +51,9 @@ use config::ServerConfig;
 use hub::Hub;
 use index::{Index, IndexTarget};
 use metrics::Metrics;
+use replica::Replica;
 use runs::Runs;
+use runs::worker::Workers;
 
 use crate::recording::store::{self, Store};
 
@@ -60,6 +64,10 @@ pub const MAX_BODY_BYTES: usize = 256 * 1024;
 /// Longest a plain HTTP request may take (WebSockets and streaming
 /// downloads are not bound by it once their response has started).
 pub const REQUEST_TIMEOUT: Duration = Duration::from_secs(30);
+
+/// The address a replica gives the others when it was told none (the
+/// server's command line sets the one it listens on).
+pub const DEFAULT_URL: &str = "http://127.0.0.1:8080";
 
 /// How long shutdown waits for WebSocket tasks to send their close frames.
 pub const WS_CLOSE_WAIT: Duration = Duration::from_secs(5);
@@ -91,6 +99,8 @@ pub struct AppState {
     pub closing: CancellationToken,
     /// The built web app, served with an SPA fallback if present.
     pub web_dir: Option<PathBuf>,
+    /// This server as a replica.
+    pub replica: Arc<Replica>,
 }
 
 /// Why the server could not start.
@@ -130,8 +140,10 @@ impl AppState {
         web_dir: Option<PathBuf>,
     ) -> Result<Self, StartError> {
         let store = Store::open(data_dir)?;
-        let index = Index::connect(index)?;
-        tracing::info!(engine = index.engine(), "session index open");
+        let replica = Arc::new(Replica::of(&config.replica, DEFAULT_URL));
+        let index = Index::connect(index)?.for_replica(&replica.name);
+        tracing::info!(engine = index.engine(), replica = %replica.name, url = %replica.url, "session index open");
+        index.heartbeat(&replica.url, sessions::now_ms())?;
         let recovery = recover::recover(&store, &index)?;
         if !recovery.repaired.is_empty() || !recovery.damaged.is_empty() {
             tracing::warn!(
@@ -142,9 +154,10 @@ impl AppState {
         }
         let closing = CancellationToken::new();
         let metrics = Arc::new(Metrics::new());
-        Ok(Self {
+        metrics.set_replica(&replica.name);
+        let state = Self {
             auth: Arc::new(Auth::new(&config.auth)),
-            tickets: Arc::new(Tickets::default()),
+            tickets: Arc::new(Tickets::new(index.clone())),
             hub: Arc::new(Hub::new(
                 config.limits.max_live_sessions,
                 closing.clone(),
@@ -159,7 +172,35 @@ impl AppState {
             ws_tasks: TaskTracker::new(),
             closing,
             web_dir: web_dir.filter(|d| d.is_dir()),
-        })
+            replica,
+        };
+        state.start_background();
+        Ok(state)
+    }
+
+    /// Start the heartbeat and the run workers on the current runtime (a
+    /// state built outside one runs neither: tests of single routes).
+    fn start_background(&self) {
+        if tokio::runtime::Handle::try_current().is_err() {
+            tracing::warn!("no async runtime: no heartbeat and no run workers");
+            return;
+        }
+        self.runs.tasks().spawn(replica::heartbeat_loop(
+            self.index.clone(),
+            Arc::clone(&self.replica),
+            Arc::clone(&self.metrics),
+            self.closing.clone(),
+        ));
+        Workers {
+            runs: Arc::clone(&self.runs),
+            index: self.index.clone(),
+            store: self.store.clone(),
+            model: self.model.clone(),
+            metrics: Arc::clone(&self.metrics),
+            quotas: self.config.quotas.clone(),
+            batch: self.replica.run_batch,
+        }
+        .start(self.config.limits.run_workers);
     }
 
     /// End every live session (recordings finished, sockets closed with a

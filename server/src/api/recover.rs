@@ -1,7 +1,10 @@
 //! Start-up recovery after a crash: every `<id>.mcap.partial` in the data
 //! dir is repaired (each flushed message kept, a summary appended — see
 //! `session::repair`), published as `<id>.mcap` and indexed as `aborted`;
-//! index rows of sessions that were live when the server died are closed.
+//! index rows of this replica's sessions that were live when it died are
+//! closed, and the trials it was running go back to the queue. Other
+//! replicas' sessions are theirs to recover (a replica's data dir holds
+//! only its own partial files).
 //! Repairs are WARN (recovered); a file that cannot be repaired is ERROR
 //! (data lost) and moved aside as `<id>.mcap.damaged`.
 
@@ -21,6 +24,8 @@ pub struct Recovery {
     pub damaged: Vec<SessionId>,
     /// Index rows closed without a recording.
     pub closed: usize,
+    /// Trials this replica was running, put back in the queue.
+    pub requeued: u64,
 }
 
 /// Why recovery could not run at all.
@@ -110,5 +115,6 @@ pub fn recover(store: &Store, index: &Index) -> Result<Recovery, RecoverError> {
         index.set_state(id, SessionState::Aborted)?;
         out.closed += 1;
     }
+    out.requeued = index.requeue_own_trials()?;
     Ok(out)
 }

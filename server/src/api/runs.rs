@@ -1,10 +1,13 @@
-//! Automated runs: `POST /api/runs` starts a batch of headless trials
+//! Automated runs: `POST /api/runs` queues a batch of headless trials
 //! (the same trials as `drivecoach run` for the same request, built by
-//! `session::batch`), run faster than real time on a bounded pool —
-//! each trial a `spawn_blocking` job holding a semaphore permit, so runs
-//! never take more than `limits.run_workers` cores from the live loops.
-//! Each trial is recorded and indexed as a session; the run's status
-//! document is kept in the index.
+//! `session::batch`) in the index, one row per trial. The run workers of
+//! every replica sharing the index take trials from that queue
+//! (`runs::worker`) and run them faster than real time, each batch a
+//! `spawn_blocking` job holding a semaphore permit, so runs never take
+//! more than `limits.run_workers` cores from the live loops. Each trial is
+//! recorded and indexed as a session; the run's status is its document
+//! plus its trials' rows, and the document is completed when the last
+//! trial settles. Studies run on the replica that was asked.
 
 use std::collections::HashMap;
 use std::num::NonZeroUsize;
@@ -23,23 +26,24 @@ use super::AppState;
 use super::auth::Caller;
 use super::error::{ApiError, ApiResult};
 use super::extract::{ApiJson, ApiPath};
-use super::index::Index;
+use super::index::{Index, IndexError, MAX_TRIAL_ATTEMPTS, TrialRow};
 use super::quotas::{RUN_RETRY_S, TrialLedger};
 use super::sessions::{IdPath, blocking, now_ms, rfc3339};
 use super::settings::{CourseChoice, check_name};
 use super::studies::{self, CreateStudy, PreparedStudy};
 
 mod trials;
+pub mod worker;
 use crate::recording::store::SessionId;
 use crate::session::batch::BatchSummary;
 use crate::session::metrics::TrialMetrics;
 use crate::session::spec::{
-    DriverChoice, ExpertChoice, GuidanceChoice, Mode, SpecError, SpeedSpec, TrialPlan,
+    DriverChoice, ExpertChoice, GuidanceChoice, Mode, SpecError, SpeedSpec,
 };
 use crate::training::study::StudyResult;
 use crate::wire;
 pub use trials::TrialError;
-use trials::{RunContext, drive, plan_for};
+use trials::plan_for;
 
 /// Most trials in one run (the paper's protocol is 17).
 pub const MAX_RUN_TRIALS: usize = 200;
@@ -137,6 +141,9 @@ pub struct TrialResult {
     pub seed: u64,
     /// The session holding its recording.
     pub session_id: SessionId,
+    /// The replica that ran it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub replica: Option<String>,
     /// Metrics.
     #[serde(flatten)]
     pub metrics: TrialMetrics,
@@ -186,6 +193,10 @@ pub struct Runs {
     active: Mutex<HashMap<SessionId, RunView>>,
     /// Trials each caller started in the last hour.
     ledger: TrialLedger,
+    /// Held while a run is admitted (quota checked, trials queued).
+    admit: tokio::sync::Mutex<()>,
+    /// Wakes this replica's workers when a run is queued here.
+    wake: tokio::sync::Notify,
     tasks: TaskTracker,
     closing: CancellationToken,
 }
@@ -199,6 +210,8 @@ impl Runs {
             workers,
             active: Mutex::new(HashMap::new()),
             ledger: TrialLedger::default(),
+            admit: tokio::sync::Mutex::new(()),
+            wake: tokio::sync::Notify::new(),
             tasks: TaskTracker::new(),
             closing,
         }
@@ -230,6 +243,11 @@ impl Runs {
         self.active().remove(&id)
     }
 
+    /// The task tracker shutdown waits for (workers, studies).
+    pub fn tasks(&self) -> &TaskTracker {
+        &self.tasks
+    }
+
     /// Start no new trial; wait for the trials in flight.
     pub async fn shutdown(&self) {
         self.closing.cancel();
@@ -240,8 +258,8 @@ impl Runs {
 
 /// What a run does.
 enum Work {
-    /// Trials of a plan, their course listed under a name.
-    Trials(Box<TrialPlan>, String),
+    /// Trials, queued in the index.
+    Trials,
     /// A study.
     Study(Box<PreparedStudy>),
 }
@@ -274,13 +292,12 @@ pub async fn create(
     let id = SessionId::new();
     let (trials, work) = match &req {
         RunRequest::Trials(r) => {
-            let (plan, course) = plan_for(r, state.model.is_some())?;
+            let (plan, _) = plan_for(r, state.model.is_some())?;
             if plan.spec.expert == Some(ExpertChoice::Cnn) && state.model.is_none() {
                 return Err(ApiError::BadRequest(SpecError::NoModel.to_string()));
             }
             state.config.quotas.check_disk(state.store.dir())?;
-            let trials = r.trials;
-            (trials, Work::Trials(Box::new(plan), course))
+            (r.trials, Work::Trials)
         }
         RunRequest::Study(r) => {
             let (index, model, r) = (state.index.clone(), state.model.clone(), r.clone());
@@ -290,10 +307,29 @@ pub async fn create(
         }
     };
     let quotas = &state.config.quotas;
+    // Checked and booked under the lock, so simultaneous requests to this
+    // replica cannot all pass.
+    let _admitting = state.runs.admit.lock().await;
+    let queued = {
+        let (index, name) = (state.index.clone(), caller.name.clone());
+        blocking(move || index.open_runs_of(&name).map_err(ApiError::internal)).await?
+    };
+    let view = RunView {
+        id,
+        owner: caller.name.clone(),
+        status: RunStatus::Running,
+        created_at: rfc3339(now_ms()),
+        request: req,
+        trials_done: 0,
+        trials: Vec::new(),
+        summary: None,
+        error: None,
+        study: None,
+    };
     {
-        // Checked and booked under the lock, so simultaneous requests cannot all pass.
         let mut active = state.runs.active();
-        let mine = active.values().filter(|v| v.owner == caller.name).count();
+        let studying = active.values().filter(|v| v.owner == caller.name).count();
+        let mine = studying + usize::try_from(queued).unwrap_or(0);
         if mine >= quotas.runs_per_caller {
             return Err(ApiError::QuotaExceeded {
                 message: format!(
@@ -309,38 +345,22 @@ pub async fn create(
             quotas.trials_per_caller_per_hour,
             std::time::Instant::now(),
         )?;
-        active.insert(
-            id,
-            RunView {
-                id,
-                owner: caller.name.clone(),
-                status: RunStatus::Running,
-                created_at: rfc3339(now_ms()),
-                request: req,
-                trials_done: 0,
-                trials: Vec::new(),
-                summary: None,
-                error: None,
-                study: None,
-            },
-        );
+        if matches!(work, Work::Study(_)) {
+            active.insert(id, view.clone());
+        }
     }
-    tracing::info!(run = %id, owner = %caller.name, "run started");
+    tracing::info!(run = %id, owner = %caller.name, trials, "run started");
     match work {
-        Work::Trials(plan, course) => {
-            let ctx = RunContext {
-                plan: *plan,
-                model: state.model.clone(),
-                run_id: id,
-                owner: caller.name.clone(),
-                course,
-                store: state.store.clone(),
-                index: state.index.clone(),
-                runs: Arc::clone(&state.runs),
-                metrics: Arc::clone(&state.metrics),
-                quotas: state.config.quotas.clone(),
-            };
-            state.runs.tasks.spawn(drive(ctx, trials));
+        Work::Trials => {
+            let index = state.index.clone();
+            let (owner, created) = (caller.name.clone(), now_ms());
+            blocking(move || {
+                index
+                    .queue_run(id, &owner, created, &view, trials)
+                    .map_err(ApiError::internal)
+            })
+            .await?;
+            state.runs.wake.notify_waiters();
         }
         Work::Study(study) => {
             let (runs, index) = (Arc::clone(&state.runs), state.index.clone());
@@ -359,6 +379,70 @@ pub async fn create(
     ))
 }
 
+/// A run's status: its document, brought up to date from its trials'
+/// rows while it is open (a finished run's document is complete).
+pub fn current(index: &Index, view: RunView) -> Result<RunView, IndexError> {
+    if view.status != RunStatus::Running || !matches!(view.request, RunRequest::Trials(_)) {
+        return Ok(view);
+    }
+    let rows = index.run_trials(view.id)?;
+    Ok(assemble(view, &rows))
+}
+
+/// `view` with the trials in `rows`: results of the done ones, the status
+/// (running while any is queued or running; failed when one failed), and
+/// the aggregate once none is open. A run without rows is left as it is.
+pub fn assemble(mut view: RunView, rows: &[TrialRow]) -> RunView {
+    if rows.is_empty() {
+        return view;
+    }
+    let mut results = Vec::with_capacity(rows.len());
+    let mut error: Option<String> = None;
+    let mut open = false;
+    for r in rows {
+        match r.state.as_str() {
+            "done" => match r.result.as_deref().map(serde_json::from_str::<TrialResult>) {
+                Some(Ok(mut t)) => {
+                    t.replica = r.replica.clone();
+                    results.push(t);
+                }
+                _ => {
+                    error.get_or_insert_with(|| {
+                        format!("trial {}: its result does not decode", r.trial)
+                    });
+                }
+            },
+            "failed" => {
+                error.get_or_insert_with(|| {
+                    r.result.clone().unwrap_or_else(|| {
+                        format!(
+                            "trial {} was taken by {MAX_TRIAL_ATTEMPTS} replicas that stopped on it",
+                            r.trial
+                        )
+                    })
+                });
+            }
+            "queued" | "running" => open = true,
+            _ => {}
+        }
+    }
+    view.trials_done = results.len();
+    view.trials = results;
+    view.status = if open {
+        RunStatus::Running
+    } else if error.is_some() {
+        RunStatus::Failed
+    } else {
+        RunStatus::Done
+    };
+    if !open {
+        let metrics: Vec<TrialMetrics> = view.trials.iter().map(|t| t.metrics.clone()).collect();
+        view.summary = Some(BatchSummary::of(&metrics));
+        view.error = error;
+    }
+    view
+}
+
 /// `GET /api/runs/{id}`.
 pub async fn get_one(
     State(state): State<AppState>,
@@ -371,9 +455,13 @@ pub async fn get_one(
         Some(v) => Some(v),
         None => {
             let index = state.index.clone();
-            blocking(move || index.get_run::<RunView>(id).map_err(ApiError::internal))
-                .await?
-                .map(|(_, v)| v)
+            blocking(move || {
+                index
+                    .get_run::<RunView>(id)
+                    .and_then(|r| r.map(|(_, v)| current(&index, v)).transpose())
+                    .map_err(ApiError::internal)
+            })
+            .await?
         }
     };
     match view {
@@ -397,8 +485,13 @@ pub async fn list(State(state): State<AppState>, caller: Caller) -> ApiResult<Js
         .collect();
     let index = state.index.clone();
     let done = blocking(move || {
-        index
+        let listed = index
             .list_runs::<RunView>(owner.as_deref(), 1000)
+            .map_err(ApiError::internal)?;
+        listed
+            .into_iter()
+            .map(|v| current(&index, v))
+            .collect::<Result<Vec<_>, _>>()
             .map_err(ApiError::internal)
     })
     .await?;

@@ -30,7 +30,8 @@ use super::protocol::{
     Incoming, MAX_WS_MESSAGE_BYTES, ServerMsg, WS_HARD_LIMIT_BYTES, WS_READ_BUFFER_BYTES,
     parse_client,
 };
-use super::sessions::{IdPath, visible};
+use super::proxy;
+use super::sessions::{IdPath, blocking, visible};
 use crate::recording::store::SessionId;
 use crate::session::machine::Command;
 
@@ -110,6 +111,39 @@ pub struct WsQuery {
     pub token: Option<String>,
 }
 
+impl WsQuery {
+    /// The query again (`?role=…&ticket=…&token=…`, percent-encoded), or
+    /// "" when empty: what a proxy sends on.
+    pub fn to_query(&self) -> String {
+        let pairs: Vec<String> = [
+            ("role", &self.role),
+            ("ticket", &self.ticket),
+            ("token", &self.token),
+        ]
+        .into_iter()
+        .filter_map(|(k, v)| v.as_deref().map(|v| format!("{k}={}", percent_encode(v))))
+        .collect();
+        if pairs.is_empty() {
+            String::new()
+        } else {
+            format!("?{}", pairs.join("&"))
+        }
+    }
+}
+
+/// `s` with every byte but RFC 3986's unreserved ones as `%XX`.
+fn percent_encode(s: &str) -> String {
+    let mut out = String::with_capacity(s.len());
+    for b in s.bytes() {
+        if b.is_ascii_alphanumeric() || b"-._~".contains(&b) {
+            out.push(char::from(b));
+        } else {
+            out.push_str(&format!("%{b:02X}"));
+        }
+    }
+    out
+}
+
 /// `POST /api/sessions/{id}/ws-ticket` answer.
 #[derive(Debug, Serialize, JsonSchema)]
 pub struct WsTicket {
@@ -128,21 +162,24 @@ pub async fn ticket(
 ) -> ApiResult<Json<WsTicket>> {
     let id = p.parse()?;
     visible(&state, &caller, id).await?;
+    let tickets = Arc::clone(&state.tickets);
+    let ticket = blocking(move || tickets.issue(&caller, id)).await?;
     Ok(Json(WsTicket {
-        ticket: state.tickets.issue(&caller, id)?,
+        ticket,
         expires_in_s: TICKET_TTL.as_secs(),
     }))
 }
 
 /// The caller of a WebSocket request: by ticket, header or `?token=`.
-fn ws_caller(
+async fn ws_caller(
     state: &AppState,
     headers: &HeaderMap,
     q: &WsQuery,
     id: SessionId,
 ) -> ApiResult<Caller> {
     if let Some(t) = &q.ticket {
-        return state.tickets.redeem(t, id);
+        let (tickets, t) = (Arc::clone(&state.tickets), t.clone());
+        return blocking(move || tickets.redeem(&t, id)).await;
     }
     state
         .auth
@@ -181,7 +218,17 @@ pub async fn upgrade(
     ws: Result<WebSocketUpgrade, WebSocketUpgradeRejection>,
 ) -> ApiResult<Response> {
     let id = p.parse()?;
-    let caller = ws_caller(&state, &headers, &q, id)?;
+    // Another replica's live session: proxied to it, which checks access.
+    if state.hub.get(id).is_none()
+        && !proxy::was_proxied(&headers)
+        && let Some(owner) = proxy::owner_elsewhere(&state, id).await?
+    {
+        origin_allowed(&headers, &state.config.limits.allowed_origins)?;
+        let ws = ws.map_err(|r| ApiError::UpgradeRequired(r.body_text()))?;
+        let path = format!("/api/sessions/{id}/ws{}", q.to_query());
+        return proxy::forward(&state, &owner, &path, &headers, ws).await;
+    }
+    let caller = ws_caller(&state, &headers, &q, id).await?;
     origin_allowed(&headers, &state.config.limits.allowed_origins)?;
     let row = visible(&state, &caller, id).await?;
     let live = state.hub.get(id).ok_or_else(|| {

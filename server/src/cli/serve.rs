@@ -29,6 +29,14 @@ pub struct ServeArgs {
     /// PostgreSQL database (created tables are migrated at start).
     #[arg(long, value_name = "FILE|postgres://…")]
     pub index: Option<String>,
+    /// This server's name among replicas sharing one index (stable across
+    /// restarts; default `[replica] name`, else `local`).
+    #[arg(long, value_name = "NAME")]
+    pub replica: Option<String>,
+    /// Where the other replicas reach this one (default `[replica] url`,
+    /// else `http://` and the address it listens on).
+    #[arg(long, value_name = "URL")]
+    pub advertise: Option<String>,
     /// ONNX expert model; if the file is absent the server runs with the
     /// synthetic experts only (`expert: "d1"`…`"d4"`).
     #[arg(long, default_value = "models/expert.onnx")]
@@ -75,10 +83,16 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
         )
         .with_writer(std::io::stderr)
         .init();
-    let config = match &args.config {
+    let mut config = match &args.config {
         Some(path) => ServerConfig::load(path)?,
         None => ServerConfig::default(),
     };
+    if let Some(name) = &args.replica {
+        config.replica.name = Some(name.clone());
+    }
+    if let Some(url) = &args.advertise {
+        config.replica.url = Some(url.clone());
+    }
     let model: Option<Arc<CnnModel>> = if args.model.exists() {
         Some(
             CnnModel::load(&args.model)
@@ -92,6 +106,16 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
         .enable_all()
         .build()
         .context("starting the async runtime")?;
+    // Bound first, so the address the other replicas reach this one at is
+    // known before it registers.
+    let listener = runtime
+        .block_on(tokio::net::TcpListener::bind(&args.addr))
+        .with_context(|| format!("binding {}", args.addr))?;
+    let addr = listener.local_addr()?;
+    if config.replica.url.is_none() {
+        config.replica.url = Some(format!("http://{addr}"));
+    }
+    config.validate()?;
     // The state starts the session slots' tasks: inside the runtime.
     let entered = runtime.enter();
     let index = args.index.as_deref().map_or_else(
@@ -108,10 +132,6 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
     .with_context(|| format!("opening the data dir {}", args.data_dir.display()))?;
     drop(entered);
     runtime.block_on(async move {
-        let listener = tokio::net::TcpListener::bind(&args.addr)
-            .await
-            .with_context(|| format!("binding {}", args.addr))?;
-        let addr = listener.local_addr()?;
         {
             let mut out = std::io::stdout().lock();
             writeln!(out, "listening on http://{addr}")?;

@@ -5,7 +5,7 @@
 use serde::Serialize;
 use serde::de::DeserializeOwned;
 
-use super::db::Row;
+use super::db::{Row, Value};
 use super::{Index, IndexError, json_text};
 use crate::recording::store::SessionId;
 
@@ -44,15 +44,15 @@ impl Documents {
 }
 
 impl Index {
-    /// Add or replace a document.
-    pub(super) fn put_document<T: Serialize>(
+    /// The upsert of a document: its SQL and parameters.
+    pub(super) fn document_statement<T: Serialize>(
         &self,
         table: Documents,
         id: SessionId,
         owner: &str,
         created_at_ms: i64,
         body: &T,
-    ) -> Result<(), IndexError> {
+    ) -> Result<(String, [Value; 4]), IndexError> {
         let params = [
             id.to_string().into(),
             owner.into(),
@@ -65,6 +65,19 @@ impl Index {
                created_at_ms = excluded.created_at_ms, body = excluded.body",
             table.table()
         );
+        Ok((sql, params))
+    }
+
+    /// Add or replace a document.
+    pub(super) fn put_document<T: Serialize>(
+        &self,
+        table: Documents,
+        id: SessionId,
+        owner: &str,
+        created_at_ms: i64,
+        body: &T,
+    ) -> Result<(), IndexError> {
+        let (sql, params) = self.document_statement(table, id, owner, created_at_ms, body)?;
         self.db.run(|c| c.execute(&sql, &params)).map(drop)
     }
 }

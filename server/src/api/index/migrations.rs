@@ -57,6 +57,37 @@ pub const MIGRATIONS: &[&str] = &[
         enrolled_at_ms BIGINT NOT NULL,
         PRIMARY KEY (program_id, trainee)
      );",
+    // 4: replicas. A session names the replica that runs it; each replica
+    // beats its heart in `replicas`; automated trials are a queue
+    // (`trials`: queued → running on a replica → done | failed |
+    // cancelled); WebSocket tickets are shared, so a ticket issued by one
+    // replica opens a socket on another.
+    "ALTER TABLE sessions ADD COLUMN replica TEXT;
+     CREATE INDEX sessions_replica ON sessions (replica, state);
+     CREATE TABLE replicas (
+        name TEXT PRIMARY KEY NOT NULL,
+        url TEXT NOT NULL,
+        started_at_ms BIGINT NOT NULL,
+        heartbeat_ms BIGINT NOT NULL
+     );
+     CREATE TABLE trials (
+        run_id TEXT NOT NULL,
+        trial BIGINT NOT NULL,
+        queued_at_ms BIGINT NOT NULL,
+        state TEXT NOT NULL,
+        replica TEXT,
+        claimed_at_ms BIGINT,
+        attempts BIGINT NOT NULL,
+        result TEXT,
+        PRIMARY KEY (run_id, trial)
+     );
+     CREATE INDEX trials_state ON trials (state, queued_at_ms);
+     CREATE TABLE tickets (
+        ticket TEXT PRIMARY KEY NOT NULL,
+        session_id TEXT NOT NULL,
+        caller TEXT NOT NULL,
+        expires_ms BIGINT NOT NULL
+     );",
 ];
 
 /// Fill migration 3's columns of the rows it found: the guidance from the

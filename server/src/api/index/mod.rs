@@ -23,12 +23,16 @@ mod documents;
 mod migrations;
 pub mod postgres;
 mod programs;
+mod queue;
+mod replicas;
 mod runs;
 pub mod sqlite;
 use db::{Db, Row, Value};
 pub use migrations::MIGRATIONS;
 use migrations::migrate;
 pub use programs::{Enrolment, ProgramRow};
+pub use queue::{Claim, QueueCounts, TrialRow};
+pub use replicas::{MAX_TRIAL_ATTEMPTS, Reaped, ReplicaRow, TicketRow};
 
 impl From<Mode> for Value {
     fn from(m: Mode) -> Self {
@@ -254,6 +258,9 @@ impl IndexTarget {
 #[derive(Debug, Clone)]
 pub struct Index {
     db: Db,
+    /// The replica this handle serves: the owner it writes on the sessions
+    /// it creates, and whose unfinished sessions recovery closes.
+    replica: std::sync::Arc<str>,
 }
 
 fn json_col<T: serde::de::DeserializeOwned>(
@@ -309,15 +316,19 @@ fn json_text<T: Serialize>(column: &'static str, v: &T) -> Result<String, IndexE
     serde_json::to_string(v).map_err(|source| IndexError::Json { column, source })
 }
 
+/// The replica name of a server that was given none (one node).
+pub const DEFAULT_REPLICA: &str = "local";
+
 /// Add or replace a session's row (an upsert both engines know).
-const PUT_SESSION: &str = "INSERT INTO sessions (id, owner, trainee, mode, course, created_at_ms, state, settings, summary, run_id, recording_bytes, program_id, program_step, guidance, passed, assisted)
-     VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13, $14, $15, $16)
+const PUT_SESSION: &str = "INSERT INTO sessions (id, owner, trainee, mode, course, created_at_ms, state, settings, summary, run_id, recording_bytes, program_id, program_step, guidance, passed, assisted, replica)
+     VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13, $14, $15, $16, $17)
      ON CONFLICT (id) DO UPDATE SET owner = excluded.owner, trainee = excluded.trainee,
        mode = excluded.mode, course = excluded.course, created_at_ms = excluded.created_at_ms,
        state = excluded.state, settings = excluded.settings, summary = excluded.summary,
        run_id = excluded.run_id, recording_bytes = excluded.recording_bytes,
        program_id = excluded.program_id, program_step = excluded.program_step,
-       guidance = excluded.guidance, passed = excluded.passed, assisted = excluded.assisted";
+       guidance = excluded.guidance, passed = excluded.passed, assisted = excluded.assisted,
+       replica = excluded.replica";
 
 impl Index {
     /// Open (create, migrate) the index at `target`. PostgreSQL is driven
@@ -371,7 +382,21 @@ impl Index {
 
     fn migrated(db: Db, version: usize) -> Result<Self, IndexError> {
         migrate(&db, version)?;
-        Ok(Self { db })
+        Ok(Self {
+            db,
+            replica: DEFAULT_REPLICA.into(),
+        })
+    }
+
+    /// This handle serving replica `name` (default [`DEFAULT_REPLICA`]).
+    pub fn for_replica(mut self, name: &str) -> Self {
+        self.replica = name.into();
+        self
+    }
+
+    /// The replica this handle serves.
+    pub fn replica(&self) -> &str {
+        &self.replica
     }
 
     /// The engine's name (`sqlite`, `postgres`).
@@ -415,6 +440,7 @@ impl Index {
             guidance_of(&row.settings).name().into(),
             row.summary.as_ref().and_then(passed_of).into(),
             row.summary.as_ref().and_then(assisted_of).into(),
+            self.replica.as_ref().into(),
         ];
         self.db.run(|c| c.execute(PUT_SESSION, &params)).map(drop)
     }
@@ -496,12 +522,15 @@ impl Index {
         rows.iter().map(decode).collect()
     }
 
-    /// Sessions the index says are not over (after a crash: none is live).
+    /// This replica's sessions the index says are not over (after a
+    /// crash: none of them is live), and those no replica owns (written
+    /// before replicas were recorded).
     pub fn unfinished(&self) -> Result<Vec<SessionId>, IndexError> {
         let rows = self.db.run(|c| {
             c.query(
-                "SELECT id FROM sessions WHERE state NOT IN ('finished', 'aborted') ORDER BY id",
-                &[],
+                "SELECT id FROM sessions WHERE state NOT IN ('finished', 'aborted')
+                   AND (replica IS NULL OR replica = $1) ORDER BY id",
+                &[self.replica.as_ref().into()],
             )
         })?;
         Ok(rows

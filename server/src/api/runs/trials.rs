@@ -1,13 +1,12 @@
-//! The trials of an automated run: the plan a request makes, each trial
-//! opened as a recorded session and closed into the run's status document,
-//! on the run pool's worker threads.
+//! The trials of an automated run: the plan a request makes, and each
+//! trial opened as a recorded session and closed into its result, on a
+//! run worker's thread (`runs::worker`).
 
 use std::fs::File;
 use std::io::BufWriter;
-use std::num::NonZeroUsize;
 use std::sync::Arc;
 
-use super::{CreateRun, MAX_RUN_TRIALS, RunStatus, Runs, TrialResult, store_finished};
+use super::{CreateRun, MAX_RUN_TRIALS, TrialResult};
 use crate::api::error::{ApiError, ApiResult};
 use crate::api::index::{Index, IndexError, SessionRow};
 use crate::api::quotas::QuotaConfig;
@@ -17,10 +16,9 @@ use crate::expert::cnn::CnnModel;
 use crate::recording::recorder::{RecordError, Recorder};
 use crate::recording::store::{SessionId, Store, StoreError};
 use crate::recording::wall_clock_ns;
-use crate::session::batch::{BatchSummary, Executor, Job, Next, Ran, StopRule, TickSink};
+use crate::session::batch::{Job, Next, Ran, StopRule, TickSink};
 use crate::session::machine::SessionState;
 use crate::session::messages::TickRecord;
-use crate::session::metrics::TrialMetrics;
 use crate::session::spec::{DriverChoice, Mode, SessionSpec, SpecError, TrialPlan};
 use crate::sim::plant::PlantParams;
 use crate::sim::time::SimTime;
@@ -48,9 +46,6 @@ pub enum TrialError {
         /// The error.
         source: std::io::Error,
     },
-    /// The server shut down before the trial started.
-    #[error("the server shut down")]
-    ShutDown,
     /// The store's disk is below its floor.
     #[error("{0}")]
     Refused(ApiError),
@@ -99,13 +94,12 @@ pub(super) struct RunContext {
     pub(super) course: String,
     pub(super) store: Store,
     pub(super) index: Index,
-    pub(super) runs: Arc<Runs>,
     pub(super) metrics: Arc<crate::api::metrics::Metrics>,
     pub(super) quotas: QuotaConfig,
 }
 
 /// A trial's recording in progress.
-struct TrialRecording {
+pub(super) struct TrialRecording {
     id: SessionId,
     recorder: Recorder<BufWriter<File>>,
 }
@@ -118,10 +112,8 @@ impl TickSink for TrialRecording {
 }
 
 impl RunContext {
-    fn open(&self, trial: usize) -> Result<Job<TrialRecording>, TrialError> {
-        if self.runs.closing.is_cancelled() {
-            return Err(TrialError::ShutDown);
-        }
+    /// Trial `trial` as a job, its session indexed and its recording open.
+    pub(super) fn open(&self, trial: usize) -> Result<Job<TrialRecording>, TrialError> {
         self.quotas
             .check_disk(self.store.dir())
             .map_err(TrialError::Refused)?;
@@ -160,11 +152,12 @@ impl RunContext {
         })
     }
 
-    fn close(
+    /// A finished trial: its recording published and indexed, its result.
+    pub(super) fn close(
         &self,
         trial: usize,
         ran: Ran<TrialRecording>,
-    ) -> Result<Next<(), TrialRecording>, TrialError> {
+    ) -> Result<Next<TrialResult, TrialRecording>, TrialError> {
         let TrialRecording { id, recorder } = ran.sink;
         let partial = self.store.partial_path(id);
         let time = ran.session.run().state().time;
@@ -178,60 +171,12 @@ impl RunContext {
         self.index
             .finish(id, SessionState::Finished, &ran.summary, bytes)?;
         self.metrics.trials.inc();
-        let result = TrialResult {
+        Ok(Next::Done(TrialResult {
             trial,
             seed: self.plan.trial_seed(trial),
             session_id: id,
+            replica: None,
             metrics: ran.metrics,
-        };
-        if let Some(view) = self.runs.active().get_mut(&self.run_id) {
-            view.trials.push(result);
-            view.trials.sort_by_key(|t| t.trial);
-            view.trials_done = view.trials.len();
-        }
-        Ok(Next::Done(()))
-    }
-}
-
-pub(super) async fn drive(ctx: RunContext, trials: usize) {
-    let runs = Arc::clone(&ctx.runs);
-    let run_id = ctx.run_id;
-    let index = ctx.index.clone();
-    let threads = trials.clamp(1, runs.workers);
-    let permits = u32::try_from(threads).unwrap_or(1);
-    let outcome = match Arc::clone(&runs.pool).acquire_many_owned(permits).await {
-        Ok(permit) => {
-            let done = tokio::task::spawn_blocking(move || {
-                let _permit = permit;
-                let exec = Executor {
-                    threads: NonZeroUsize::new(threads).unwrap_or(NonZeroUsize::MIN),
-                    ..Executor::default()
-                };
-                exec.run(trials, &|i| ctx.open(i), &|i, ran| ctx.close(i, ran))
-            })
-            .await;
-            match done {
-                Ok(Ok(_)) => None,
-                Ok(Err(e)) => Some(e.to_string()),
-                Err(e) => {
-                    tracing::error!(run = %run_id, "run worker: {e}");
-                    Some("internal error".to_owned())
-                }
-            }
-        }
-        Err(_) => Some(TrialError::ShutDown.to_string()),
-    };
-    let view = runs.active().remove(&run_id);
-    if let Some(mut view) = view {
-        let metrics: Vec<TrialMetrics> = view.trials.iter().map(|t| t.metrics.clone()).collect();
-        view.summary = Some(BatchSummary::of(&metrics));
-        view.status = if outcome.is_some() {
-            RunStatus::Failed
-        } else {
-            RunStatus::Done
-        };
-        view.error = outcome;
-        tracing::info!(run = %run_id, trials = view.trials_done, status = ?view.status, "run ended");
-        store_finished(index, view).await;
+        }))
     }
 }
