@@ -7,6 +7,10 @@
 //! and frames received per session per second.
 //!
 //! `cargo run --release --example loadbench -- --url http://127.0.0.1:PORT --pid PID --sessions 200 --seconds 30`
+//!
+//! Several replicas: `--url U1,U2 --pid P1,P2` spreads the sessions over
+//! them (session k on replica k mod n) and sums their histograms, CPU and
+//! memory.
 
 use std::time::{Duration, Instant};
 
@@ -21,8 +25,8 @@ type BoxError = Box<dyn std::error::Error + Send + Sync>;
 const LAP_TICKS: u64 = 360;
 
 struct Args {
-    url: String,
-    pid: u32,
+    urls: Vec<String>,
+    pids: Vec<u32>,
     sessions: usize,
     seconds: u64,
     expert: String,
@@ -30,8 +34,8 @@ struct Args {
 
 fn args() -> Result<Args, BoxError> {
     let mut a = Args {
-        url: String::new(),
-        pid: 0,
+        urls: Vec::new(),
+        pids: Vec::new(),
         sessions: 200,
         seconds: 30,
         expert: "cnn".into(),
@@ -40,16 +44,16 @@ fn args() -> Result<Args, BoxError> {
     while let Some(k) = it.next() {
         let v = it.next().ok_or(format!("{k} needs a value"))?;
         match k.as_str() {
-            "--url" => a.url = v,
-            "--pid" => a.pid = v.parse()?,
+            "--url" => a.urls = v.split(',').map(str::to_owned).collect(),
+            "--pid" => a.pids = v.split(',').map(str::parse).collect::<Result<_, _>>()?,
             "--sessions" => a.sessions = v.parse()?,
             "--seconds" => a.seconds = v.parse()?,
             "--expert" => a.expert = v,
             _ => return Err(format!("unknown option {k}").into()),
         }
     }
-    if a.url.is_empty() || a.pid == 0 {
-        return Err("--url and --pid are required".into());
+    if a.urls.is_empty() || a.pids.len() != a.urls.len() {
+        return Err("--url and --pid are required, as many of each".into());
     }
     Ok(a)
 }
@@ -91,6 +95,33 @@ async fn lateness(url: &str, name: &str) -> Result<Vec<(f64, f64)>, BoxError> {
         }
     }
     Ok(buckets)
+}
+
+/// [`lateness`] summed over every replica.
+async fn lateness_all(urls: &[String], name: &str) -> Result<Vec<(f64, f64)>, BoxError> {
+    let mut sum: Vec<(f64, f64)> = Vec::new();
+    for url in urls {
+        let b = lateness(url, name).await?;
+        if sum.is_empty() {
+            sum = b;
+        } else {
+            for (s, (_, c)) in sum.iter_mut().zip(b) {
+                s.1 += c;
+            }
+        }
+    }
+    Ok(sum)
+}
+
+/// [`proc_usage`] summed over every replica.
+fn usage_all(pids: &[u32]) -> Result<(f64, f64), BoxError> {
+    let mut out = (0.0, 0.0);
+    for &pid in pids {
+        let (cpu, rss) = proc_usage(pid)?;
+        out.0 += cpu;
+        out.1 += rss;
+    }
+    Ok(out)
 }
 
 /// Quantile by linear interpolation inside the bucket (as PromQL does).
@@ -174,7 +205,7 @@ async fn driver(ws_url: String, stop: Instant) -> Result<u64, BoxError> {
 #[tokio::main]
 async fn main() -> Result<(), BoxError> {
     let a = args()?;
-    let (_, rss_idle) = proc_usage(a.pid)?;
+    let (_, rss_idle) = usage_all(&a.pids)?;
     let warmup = Duration::from_secs(3);
     let start = Instant::now();
     let stop = start + warmup + Duration::from_secs(a.seconds) + Duration::from_secs(2);
@@ -183,23 +214,24 @@ async fn main() -> Result<(), BoxError> {
         a.expert
     );
     let mut tasks = Vec::with_capacity(a.sessions);
-    for _ in 0..a.sessions {
-        let created = http(&a.url, "POST", "/api/sessions", &body).await?;
+    for k in 0..a.sessions {
+        let url = &a.urls[k % a.urls.len()];
+        let created = http(url, "POST", "/api/sessions", &body).await?;
         let v: serde_json::Value = serde_json::from_str(&created)?;
         let ws = v["ws_url"].as_str().ok_or("no ws_url")?.to_owned();
         tasks.push(tokio::spawn(driver(ws, stop)));
     }
     let created_s = start.elapsed().as_secs_f64();
     tokio::time::sleep(warmup).await;
-    let h0 = lateness(&a.url, "tick").await?;
-    let d0 = lateness(&a.url, "tick_done").await?;
-    let (cpu0, _) = proc_usage(a.pid)?;
+    let h0 = lateness_all(&a.urls, "tick").await?;
+    let d0 = lateness_all(&a.urls, "tick_done").await?;
+    let (cpu0, _) = usage_all(&a.pids)?;
     let (own0, _) = proc_usage(std::process::id())?;
     let t0 = Instant::now();
     tokio::time::sleep(Duration::from_secs(a.seconds)).await;
-    let h1 = lateness(&a.url, "tick").await?;
-    let d1 = lateness(&a.url, "tick_done").await?;
-    let (cpu1, rss1) = proc_usage(a.pid)?;
+    let h1 = lateness_all(&a.urls, "tick").await?;
+    let d1 = lateness_all(&a.urls, "tick_done").await?;
+    let (cpu1, rss1) = usage_all(&a.pids)?;
     let (own1, _) = proc_usage(std::process::id())?;
     let dt = t0.elapsed().as_secs_f64();
     let mut frames = 0u64;
@@ -231,8 +263,11 @@ async fn main() -> Result<(), BoxError> {
     let cpu = (cpu1 - cpu0) / dt;
     let wall = stop.duration_since(start).as_secs_f64();
     println!(
-        "sessions {}  expert {}  measured {:.1} s (created in {created_s:.1} s)",
-        a.sessions, a.expert, dt
+        "sessions {}  expert {}  replicas {}  measured {:.1} s (created in {created_s:.1} s)",
+        a.sessions,
+        a.expert,
+        a.urls.len(),
+        dt
     );
     println!(
         "tick lateness  p50 {:.3} ms  p99 {:.3} ms  ({} ticks)",

@@ -4,7 +4,8 @@
 //! starts a throwaway cluster with Debian's `pg_virtualenv` and runs these
 //! with `--ignored`). Migrations applied once and kept across reopening,
 //! from an older version, by two openers at once; listing filters;
-//! unfinished sessions; programs.
+//! unfinished sessions; programs; replicas (heartbeats, the sweep of a
+//! silent one, shared tickets) and the trial queue under two claimers.
 
 use drivecoach::api::index::{Filter, Index, IndexError, MIGRATIONS, SessionRow};
 use drivecoach::api::settings::SessionSettings;
@@ -267,6 +268,109 @@ mod cases {
         Ok(())
     }
 
+    /// A version-3 index (before replicas): its unfinished rows belong to
+    /// no replica, so the first replica to start closes them.
+    pub fn version_3_is_upgraded_for_replicas(at: &dyn Place) -> Result<(), IndexError> {
+        let old = at.open_at(3)?;
+        let r = row("ana", Mode::Trainee, 5);
+        old.execute_raw(
+            "INSERT INTO sessions (id, owner, trainee, mode, course, created_at_ms, state, settings)
+             VALUES ($1, 'ana', 'ana', 'trainee', 'slalom', 5, 'running', $2)",
+            &[
+                r.id.to_string().into(),
+                serde_json::to_string(&r.settings)
+                    .map_err(|source| IndexError::Json {
+                        column: "settings",
+                        source,
+                    })?
+                    .into(),
+            ],
+        )?;
+        drop(old);
+        let ix = at.open()?.for_replica("a");
+        assert_eq!(ix.version()?, MIGRATIONS.len() as i64);
+        assert_eq!(ix.unfinished()?, vec![r.id]);
+        assert_eq!(ix.session_replica(r.id)?, None);
+        // A row written now names its replica; another replica's rows are
+        // not this one's to close.
+        let mine = row("ana", Mode::Trainee, 6);
+        ix.put(&mine)?;
+        assert_eq!(ix.session_replica(mine.id)?.as_deref(), Some("a"));
+        let b = at.open()?.for_replica("b");
+        assert_eq!(b.unfinished()?, vec![r.id]);
+        Ok(())
+    }
+
+    /// Heartbeats, the sweep of a silent replica, tickets used once.
+    pub fn a_silent_replica_is_swept_by_another(at: &dyn Place) -> Result<(), IndexError> {
+        let a = at.open()?.for_replica("a");
+        let b = at.open()?.for_replica("b");
+        a.heartbeat("http://a:1", 1_000)?;
+        b.heartbeat("http://b:1", 1_000)?;
+        let live = row("ana", Mode::Trainee, 5);
+        a.put(&live)?;
+        let run = SessionId::new();
+        a.queue_run(run, "ana", 1_000, &serde_json::json!({"n": 1}), 3)?;
+        assert_eq!(a.claim_trials(1_000, 2)?.len(), 2);
+        assert_eq!(b.reap(500)?, Default::default(), "nobody is stale yet");
+        b.heartbeat("http://b:1", 20_000)?;
+        let swept = b.reap(10_000)?;
+        assert_eq!((swept.sessions_aborted, swept.trials_requeued), (1, 2));
+        assert_eq!(
+            b.get(live.id)?.map(|r| r.state),
+            Some(SessionState::Aborted)
+        );
+        let row_a = b.replica_row("a")?.ok_or(IndexError::Poisoned)?;
+        assert_eq!(
+            (row_a.url.as_str(), row_a.heartbeat_ms),
+            ("http://a:1", 1_000)
+        );
+        // A ticket issued through A is redeemed once, through B.
+        a.put_ticket("t1", live.id, "{}", 50_000)?;
+        let got = b.take_ticket("t1")?.ok_or(IndexError::Poisoned)?;
+        assert_eq!((got.session, got.expires_ms), (live.id, 50_000));
+        assert_eq!(a.take_ticket("t1")?, None);
+        a.put_ticket("t2", live.id, "{}", 10)?;
+        assert_eq!(a.purge_tickets(20)?, 0);
+        Ok(())
+    }
+
+    /// Two replicas draining one queue at once take every trial once.
+    pub fn two_claimers_take_each_trial_once(at: &dyn Place) -> Result<(), IndexError> {
+        let run = SessionId::new();
+        at.open()?
+            .queue_run(run, "ana", 1, &serde_json::json!({}), 60)?;
+        let claim = |name: &'static str| -> Result<Vec<usize>, IndexError> {
+            let ix = at.open()?.for_replica(name);
+            let mut mine = Vec::new();
+            loop {
+                let got = ix.claim_trials(2, 3)?;
+                if got.is_empty() {
+                    return Ok(mine);
+                }
+                for c in got {
+                    assert!(ix.settle_trial(&c, Ok("{}"))?);
+                    mine.push(c.trial);
+                }
+            }
+        };
+        let (a, b) = std::thread::scope(|s| {
+            let a = s.spawn(|| claim("a"));
+            let b = s.spawn(|| claim("b"));
+            (a.join(), b.join())
+        });
+        let (a, b) = (
+            a.map_err(|_| IndexError::Poisoned)??,
+            b.map_err(|_| IndexError::Poisoned)??,
+        );
+        let mut all: Vec<usize> = a.iter().chain(&b).copied().collect();
+        all.sort_unstable();
+        assert_eq!(all, (0..60).collect::<Vec<_>>());
+        let n = at.open()?.queue_counts(run)?;
+        assert_eq!((n.done, n.queued, n.running), (60, 0, 0));
+        Ok(())
+    }
+
     /// Runs: stored whole, replaced, listed newest first per owner.
     pub fn runs_round_trip(at: &dyn Place) -> Result<(), IndexError> {
         let ix = at.open()?;
@@ -299,7 +403,10 @@ macro_rules! with_cases {
             programs_and_enrolments_round_trip,
             two_openers_migrate_once,
             lifecycle_of_a_row,
-            runs_round_trip);
+            runs_round_trip,
+            version_3_is_upgraded_for_replicas,
+            a_silent_replica_is_swept_by_another,
+            two_claimers_take_each_trial_once);
     };
 }
 

@@ -456,3 +456,19 @@ pub const WS_DOC: &str = concat!(
 );
 
 const _: () = assert!(MAX_WS_MESSAGE_BYTES == 4096 && WS_HARD_LIMIT_BYTES == 65536);
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_proxied_query_is_the_clients_query_percent_encoded() {
+        let q = WsQuery {
+            role: Some("viewer".into()),
+            ticket: None,
+            token: Some("a b&c=d/é".into()),
+        };
+        assert_eq!(q.to_query(), "?role=viewer&token=a%20b%26c%3Dd%2F%C3%A9");
+        assert_eq!(WsQuery::default().to_query(), "");
+    }
+}
