@@ -12,6 +12,9 @@
 //!    training programs and simulated learners, as batches
 //! 7. `api` — the axum shell; `cli` — the `drivecoach` subcommands
 //!
+//! `runtime` (blocking on the server's runtime from synchronous code) is
+//! used by any layer that drives an async client.
+//!
 //! The binary in `main.rs` only wires them.
 
 pub mod api;
@@ -21,6 +24,7 @@ pub mod expert;
 pub mod guidance;
 pub mod recording;
 pub mod report;
+pub mod runtime;
 pub mod session;
 pub mod sim;
 pub mod training;

@@ -91,10 +91,9 @@ impl Postgres {
         Ok(db)
     }
 
-    /// Block on `fut` on the runtime: from a blocking thread directly, from
-    /// a runtime worker by handing the worker's other tasks away first.
+    /// Block on `fut` on the runtime (see [`crate::runtime::block_on`]).
     fn block<F: std::future::Future>(&self, fut: F) -> F::Output {
-        tokio::task::block_in_place(|| self.handle.block_on(fut))
+        crate::runtime::block_on(&self.handle, fut)
     }
 
     pub(super) fn run<T>(
