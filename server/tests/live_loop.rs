@@ -136,7 +136,8 @@ fn speed(live: &LiveSession) -> f64 {
 
 fn watchdog_events(store: &Store, id: SessionId) -> Vec<String> {
     let path = store
-        .recording(id)
+        .local_copy(id)
+        .unwrap_or_else(|e| panic!("{e}"))
         .unwrap_or_else(|| panic!("no finished recording"));
     let events: Vec<Event> = read_topic(&path, topics::EVENT).unwrap_or_else(|e| panic!("{e}"));
     events

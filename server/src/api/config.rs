@@ -25,6 +25,11 @@
 //! runs_per_caller = 4        # queued and running
 //! trials_per_caller_per_hour = 5000
 //! min_free_disk_mib = 256    # new sessions and runs refused below it (0: off)
+//!
+//! [store]                    # with `--store s3://…` only (these are the defaults)
+//! part_mib = 8               # multipart upload part size, 5 to 5120 MiB
+//! upload_retry_s = 30        # how often failed uploads are tried again
+//! cache_files = 64           # recordings kept in the data dir's read cache
 //! ```
 
 use std::path::Path;
@@ -32,6 +37,7 @@ use std::path::Path;
 use serde::Deserialize;
 
 use super::quotas::QuotaConfig;
+use crate::recording::store::StoreConfig;
 use crate::session::watchdog::{WatchdogConfig, WatchdogConfigError};
 
 /// Live sessions at once, by default. Each costs a 30 Hz loop, a writer
@@ -130,6 +136,8 @@ pub struct ServerConfig {
     pub limits: Limits,
     /// Per-caller quotas and the disk floor.
     pub quotas: QuotaConfig,
+    /// How a remote recording store uploads and caches.
+    pub store: StoreConfig,
 }
 
 /// Why a configuration is refused.
@@ -183,6 +191,7 @@ impl ServerConfig {
     pub fn validate(&self) -> Result<(), ConfigError> {
         self.watchdog.validate()?;
         self.quotas.validate().map_err(ConfigError::Invalid)?;
+        self.store.validate().map_err(ConfigError::Invalid)?;
         if self.auth.mode == AuthMode::Tokens && self.auth.tokens.is_empty() {
             return Err(ConfigError::Invalid(
                 "auth mode `tokens` needs at least one [[auth.tokens]] entry".into(),

@@ -69,6 +69,12 @@ pub enum ApiError {
         /// The configured floor, MiB.
         floor_mib: u64,
     },
+    /// A `Range` that starts past the end of what was asked for.
+    #[error("the range asked for is outside the {size} bytes there are")]
+    RangeNotSatisfiable {
+        /// The representation's size, bytes (`Content-Range: bytes */size`).
+        size: u64,
+    },
     /// The route exists but not with this method.
     #[error("{method} is not allowed on {path}")]
     MethodNotAllowed {
@@ -89,11 +95,12 @@ pub enum ApiError {
     /// The request took longer than the server allows.
     #[error("the request took too long")]
     Timeout,
-    /// A service the server depends on (the session index's database)
-    /// does not answer; the source is logged, the client told which.
+    /// A service the server depends on (the session index's database,
+    /// the recording store's S3) does not answer; the source is logged,
+    /// the client told which.
     #[error("the {what} does not answer; try again shortly")]
     Unavailable {
-        /// "session index".
+        /// "session index", "recording store".
         what: &'static str,
         /// Why, for the log.
         #[source]
@@ -144,6 +151,7 @@ impl ApiError {
             ApiError::TooManySessions(_) => "too_many_sessions",
             ApiError::QuotaExceeded { .. } => "quota_exceeded",
             ApiError::StoreFull { .. } => "store_full",
+            ApiError::RangeNotSatisfiable { .. } => "range_not_satisfiable",
             ApiError::MethodNotAllowed { .. } => "method_not_allowed",
             ApiError::PayloadTooLarge(_) => "payload_too_large",
             ApiError::ShuttingDown => "shutting_down",
@@ -166,6 +174,7 @@ impl ApiError {
             ApiError::NotDrivable(_) => StatusCode::UNPROCESSABLE_ENTITY,
             ApiError::QuotaExceeded { .. } => StatusCode::TOO_MANY_REQUESTS,
             ApiError::StoreFull { .. } => StatusCode::INSUFFICIENT_STORAGE,
+            ApiError::RangeNotSatisfiable { .. } => StatusCode::RANGE_NOT_SATISFIABLE,
             ApiError::MethodNotAllowed { .. } => StatusCode::METHOD_NOT_ALLOWED,
             ApiError::ShuttingDown | ApiError::Unavailable { .. } => {
                 StatusCode::SERVICE_UNAVAILABLE
@@ -185,15 +194,24 @@ impl ApiError {
     }
 
     /// An internal error, keeping its source for the log; an index whose
-    /// database does not answer is [`ApiError::Unavailable`] instead.
+    /// database does not answer, or a recording store whose service does
+    /// not, is [`ApiError::Unavailable`] instead.
     pub fn internal(e: impl Into<Box<dyn std::error::Error + Send + Sync>>) -> Self {
         let e = e.into();
-        let unreachable = e
+        let index_down = e
             .downcast_ref::<crate::api::index::IndexError>()
             .is_some_and(crate::api::index::IndexError::is_unavailable);
-        if unreachable {
+        let store_down = e
+            .downcast_ref::<crate::recording::store::StoreError>()
+            .is_some_and(crate::recording::store::StoreError::is_unavailable);
+        if index_down {
             ApiError::Unavailable {
                 what: "session index",
+                source: e,
+            }
+        } else if store_down {
+            ApiError::Unavailable {
+                what: "recording store",
                 source: e,
             }
         } else {
@@ -248,6 +266,12 @@ impl IntoResponse for ApiError {
                 axum::http::header::RETRY_AFTER,
                 axum::http::HeaderValue::from(*retry_after_s),
             );
+        }
+        if let ApiError::RangeNotSatisfiable { size } = &self
+            && let Ok(v) = axum::http::HeaderValue::from_str(&format!("bytes */{size}"))
+        {
+            res.headers_mut()
+                .insert(axum::http::header::CONTENT_RANGE, v);
         }
         res
     }

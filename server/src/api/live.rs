@@ -371,7 +371,7 @@ impl Ending {
         let id = shell.id;
         let (summary, recording_bytes) = match shell.writer.take() {
             Some(w) => match w.finish(time, summary.clone(), completed).await {
-                Ok(f) => (f.summary, Some(f.bytes)),
+                Ok(f) => (f.summary, f.bytes),
                 Err(e) => {
                     tracing::error!(session = %id, "finishing the recording: {e}");
                     (summary, None)

@@ -1,10 +1,10 @@
-//! Small routes: health, metrics, the caller, built-in courses, the
-//! recording download and the web app (static files with an SPA fallback
-//! to `index.html`; unknown `/api/…` paths stay JSON 404s).
+//! Small routes: health, metrics, the caller, built-in courses and the
+//! web app (static files with an SPA fallback to `index.html`; unknown
+//! `/api/…` paths stay JSON 404s). The recording download is `download`.
 
 use axum::Json;
 use axum::extract::{Request, State};
-use axum::http::{HeaderValue, header};
+use axum::http::header;
 use axum::response::{IntoResponse, Response};
 use schemars::JsonSchema;
 use serde::Serialize;
@@ -14,15 +14,15 @@ use tower_http::services::{ServeDir, ServeFile};
 use super::AppState;
 use super::auth::Caller;
 use super::error::{ApiError, ApiResult, inferred_as, single_content_response};
-use super::extract::{ApiPath, McapFile};
-use super::sessions::{IdPath, recording_path};
 use crate::sim::course::{BUILTIN_COURSES, Course};
 use aide::OperationOutput;
 use aide::generate::GenContext;
 use aide::openapi::{MediaType, Operation, Response as ApiResponse};
 
 /// `GET /healthz`: `ok` when the session index answers a query and the
-/// recording store's dir is there; 503 `unavailable` naming which does not.
+/// recording store is there (its data dir; with S3, the service answers a
+/// GET of a key never written with "no such key", and has the bucket);
+/// 503 `unavailable` naming which does not.
 pub async fn healthz(State(state): State<AppState>) -> ApiResult<&'static str> {
     let (index, store) = (state.index.clone(), state.store.clone());
     super::sessions::blocking(move || {
@@ -30,12 +30,10 @@ pub async fn healthz(State(state): State<AppState>) -> ApiResult<&'static str> {
             what: "session index",
             source: e.into(),
         })?;
-        std::fs::metadata(store.dir())
-            .map_err(|e| ApiError::Unavailable {
-                what: "recording store",
-                source: e.into(),
-            })
-            .map(drop)
+        store.check().map_err(|e| ApiError::Unavailable {
+            what: "recording store",
+            source: e.into(),
+        })
     })
     .await?;
     Ok("ok")
@@ -106,31 +104,6 @@ pub async fn courses(_caller: Caller) -> ApiResult<Json<Vec<NamedCourse>>> {
         })
         .collect::<Result<Vec<_>, _>>()
         .map(Json)
-}
-
-/// `GET /api/sessions/{id}/recording`: the finished MCAP file, streamed.
-pub async fn recording(
-    State(state): State<AppState>,
-    caller: Caller,
-    ApiPath(p): ApiPath<IdPath>,
-    request: Request,
-) -> ApiResult<McapFile> {
-    let id = p.parse()?;
-    let path = recording_path(&state, &caller, id).await?;
-    let mut res = ServeFile::new(path)
-        .oneshot(request)
-        .await
-        .map_err(ApiError::internal)?
-        .into_response();
-    let headers = res.headers_mut();
-    headers.insert(
-        header::CONTENT_TYPE,
-        HeaderValue::from_static("application/octet-stream"),
-    );
-    if let Ok(v) = HeaderValue::from_str(&format!("attachment; filename=\"{id}.mcap\"")) {
-        headers.insert(header::CONTENT_DISPOSITION, v);
-    }
-    Ok(McapFile(res))
 }
 
 /// Anything no route matched.

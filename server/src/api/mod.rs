@@ -13,6 +13,7 @@
 
 pub mod auth;
 pub mod config;
+pub mod download;
 pub mod drivable;
 pub mod error;
 pub mod extract;
@@ -51,7 +52,7 @@ use index::{Index, IndexTarget};
 use metrics::Metrics;
 use runs::Runs;
 
-use crate::recording::store::{self, Store};
+use crate::recording::store::{self, Store, StoreTarget};
 
 /// Largest request body, bytes: an inline course is a few KiB; 256 KiB
 /// refuses floods early.
@@ -73,7 +74,7 @@ pub struct AppState {
     pub tickets: Arc<Tickets>,
     /// The configuration.
     pub config: Arc<ServerConfig>,
-    /// Recordings on disk.
+    /// Recordings (the data dir, or S3 with the data dir as spool).
     pub store: Store,
     /// The session index.
     pub index: Index,
@@ -96,7 +97,7 @@ pub struct AppState {
 /// Why the server could not start.
 #[derive(Debug, thiserror::Error)]
 pub enum StartError {
-    /// The data dir.
+    /// The recording store.
     #[error(transparent)]
     Store(#[from] store::StoreError),
     /// The index.
@@ -108,8 +109,8 @@ pub enum StartError {
 }
 
 impl AppState {
-    /// Open the data dir and its SQLite index, repair what a crash left
-    /// behind, and build the state.
+    /// Open the data dir as the recording store with its SQLite index,
+    /// repair what a crash left behind, and build the state.
     pub fn open(
         data_dir: &Path,
         config: ServerConfig,
@@ -117,19 +118,29 @@ impl AppState {
         web_dir: Option<PathBuf>,
     ) -> Result<Self, StartError> {
         let index = IndexTarget::Sqlite(data_dir.join(store::INDEX_FILE));
-        Self::open_at(data_dir, &index, config, model, web_dir)
+        Self::open_at(
+            data_dir,
+            &index,
+            &StoreTarget::Local,
+            config,
+            model,
+            web_dir,
+        )
     }
 
     /// [`AppState::open`] with the index at `index` (an SQLite file or a
-    /// PostgreSQL database); PostgreSQL needs the runtime entered.
+    /// PostgreSQL database) and the recordings at `store` (the data dir or
+    /// an S3 bucket); PostgreSQL and S3 need the runtime entered.
     pub fn open_at(
         data_dir: &Path,
         index: &IndexTarget,
+        store: &StoreTarget,
         config: ServerConfig,
         model: Option<Arc<CnnModel>>,
         web_dir: Option<PathBuf>,
     ) -> Result<Self, StartError> {
-        let store = Store::open(data_dir)?;
+        let store = Store::open_at(data_dir, store, &config.store)?;
+        tracing::info!(at = %store.describe(), "recording store open");
         let index = Index::connect(index)?;
         tracing::info!(engine = index.engine(), "session index open");
         let recovery = recover::recover(&store, &index)?;
@@ -195,6 +206,12 @@ pub async fn run(
     shutdown: impl std::future::Future<Output = ()> + Send + 'static,
 ) -> std::io::Result<()> {
     let router = app(state.clone());
+    tokio::spawn(recover::upload_sweeps(
+        state.store.clone(),
+        state.index.clone(),
+        state.config.store.upload_retry(),
+        state.closing.clone(),
+    ));
     let closing = state.clone();
     axum::serve(listener, router)
         .with_graceful_shutdown(async move {

@@ -25,7 +25,7 @@ use super::protocol::{ClientMsg, ServerMsg};
 use super::runs::{RunStarted, RunView};
 use super::sessions::{CreatedSession, SessionView, Trace};
 use super::{
-    AppState, MAX_BODY_BYTES, REQUEST_TIMEOUT, misc, programs, review, runs, sessions, ws,
+    AppState, MAX_BODY_BYTES, REQUEST_TIMEOUT, download, misc, programs, review, runs, sessions, ws,
 };
 use crate::session::messages::Geometry;
 use axum::Json;
@@ -34,7 +34,7 @@ fn routes() -> ApiRouter<AppState> {
     ApiRouter::new()
         .api_route(
             "/healthz",
-            get_with(misc::healthz, |o| o.summary("Health: `ok` when the session index answers and the recording store is there, else 503 `unavailable`").tag("server")),
+            get_with(misc::healthz, |o| o.summary("Health: `ok` when the session index and the recording store answer, else 503 `unavailable`").tag("server")),
         )
         .api_route(
             "/metrics",
@@ -77,8 +77,10 @@ fn routes() -> ApiRouter<AppState> {
         )
         .api_route(
             "/api/sessions/{id}/recording",
-            get_with(misc::recording, |o| {
-                o.summary("Download the finished recording (MCAP)").tag("sessions")
+            get_with(download::recording, |o| {
+                o.summary("Download the finished recording (MCAP)")
+                    .description("Streamed from the recording store. One byte range (`Range: bytes=a-b`, `bytes=a-`, `bytes=-n`) is 206 with `Content-Range`; a range starting past the end is 416 `range_not_satisfiable` with `Content-Range: bytes */size`; a malformed or multi-range header gets the whole file (200).")
+                    .tag("sessions")
             }),
         )
         .api_route(

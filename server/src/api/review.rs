@@ -14,7 +14,7 @@ use super::AppState;
 use super::auth::Caller;
 use super::error::{ApiError, ApiResult};
 use super::extract::ApiPath;
-use super::sessions::{IdPath, blocking, visible};
+use super::sessions::{IdPath, blocking, local_copy, visible};
 use crate::recording::reader::read_topic;
 use crate::session::batch::{Executor, Job, Next, StopRule};
 use crate::session::messages::{MetaRecord, topics};
@@ -57,15 +57,12 @@ pub async fn expert_path(
     let id = p.parse()?;
     let row = visible(&state, &caller, id).await?;
     let live = state.hub.get(id).map(|l| l.geometry.course.clone());
-    let recording = state.store.recording(id);
+    let store = state.store.clone();
     let path = blocking(move || {
         let (course, plant) = match live {
             Some(course) => (course, PlantParams::default()),
             None => {
-                let path = recording.ok_or(ApiError::NotFound {
-                    what: "recording",
-                    id: id.to_string(),
-                })?;
+                let path = local_copy(&store, id)?;
                 let meta: MetaRecord = read_topic(&path, topics::META)
                     .map_err(ApiError::internal)?
                     .pop()

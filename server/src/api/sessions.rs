@@ -22,7 +22,7 @@ use super::live::LiveSession;
 use super::programs;
 use super::settings::{CourseChoice, CreateSession, SessionSettings};
 use crate::recording::reader::{read_tick_records, read_topic};
-use crate::recording::store::SessionId;
+use crate::recording::store::{SessionId, Store};
 use crate::recording::wall_clock_ns;
 use crate::recording::writer::RecordingWriter;
 use crate::session::machine::{LiveMachine, SessionState};
@@ -421,22 +421,33 @@ pub async fn delete(
     Ok(StatusCode::NO_CONTENT)
 }
 
-/// The finished recording's path for a visible session.
-pub async fn recording_path(
+/// A visible session that is not live (its recording, if any, is
+/// finished), or 404 / 409.
+pub async fn finished_recording(
     state: &AppState,
     caller: &Caller,
     id: SessionId,
-) -> ApiResult<std::path::PathBuf> {
-    visible(state, caller, id).await?;
+) -> ApiResult<SessionRow> {
+    let row = visible(state, caller, id).await?;
     if state.hub.get(id).is_some() {
         return Err(ApiError::Conflict(
             "the session is live; its recording is not finished".into(),
         ));
     }
-    state.store.recording(id).ok_or(ApiError::NotFound {
-        what: "recording",
-        id: id.to_string(),
-    })
+    Ok(row)
+}
+
+/// A local file of `id`'s finished recording (downloaded from a remote
+/// store into its cache if need be), or 404. Blocks: call it inside
+/// [`blocking`].
+pub fn local_copy(store: &Store, id: SessionId) -> Result<std::path::PathBuf, ApiError> {
+    store
+        .local_copy(id)
+        .map_err(ApiError::internal)?
+        .ok_or(ApiError::NotFound {
+            what: "recording",
+            id: id.to_string(),
+        })
 }
 
 /// A recording as JSON, for plots.
@@ -461,8 +472,10 @@ pub async fn trace(
     ApiPath(p): ApiPath<IdPath>,
 ) -> ApiResult<Json<Trace>> {
     let id = p.parse()?;
-    let path = recording_path(&state, &caller, id).await?;
+    finished_recording(&state, &caller, id).await?;
+    let store = state.store.clone();
     let trace = blocking(move || {
+        let path = local_copy(&store, id)?;
         let bad = |e: crate::recording::reader::ReadError| ApiError::internal(e);
         let meta: Option<MetaRecord> = read_topic(&path, topics::META).map_err(bad)?.pop();
         Ok(Trace {
@@ -489,11 +502,9 @@ pub async fn geometry(
     if let Some(live) = state.hub.get(id) {
         return Ok(Json((*live.geometry).clone()));
     }
-    let path = state.store.recording(id).ok_or(ApiError::NotFound {
-        what: "recording",
-        id: id.to_string(),
-    })?;
+    let store = state.store.clone();
     let meta: Option<MetaRecord> = blocking(move || {
+        let path = local_copy(&store, id)?;
         Ok(read_topic(&path, topics::META)
             .map_err(ApiError::internal)?
             .pop())

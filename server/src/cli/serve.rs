@@ -13,7 +13,7 @@ use crate::api::config::ServerConfig;
 use crate::api::index::IndexTarget;
 use crate::api::{AppState, run as serve};
 use crate::expert::cnn::CnnModel;
-use crate::recording::store::INDEX_FILE;
+use crate::recording::store::{INDEX_FILE, StoreTarget};
 
 /// Arguments of `drivecoach serve`.
 #[derive(Debug, clap::Args)]
@@ -21,9 +21,16 @@ pub struct ServeArgs {
     /// Address to listen on (port 0 picks a free one).
     #[arg(long, default_value = "127.0.0.1:8080")]
     pub addr: String,
-    /// Where recordings and the session index live.
+    /// Where recordings and the session index live (with `--store s3://…`:
+    /// live recordings, uploads pending and the read cache).
     #[arg(long, default_value = "sessions")]
     pub data_dir: PathBuf,
+    /// Where finished recordings are kept: `local` (the data dir) or
+    /// `s3://bucket/prefix`, an S3 bucket (endpoint, region and
+    /// credentials from the `AWS_*` environment variables; checked at
+    /// start).
+    #[arg(long, value_name = "local|s3://bucket/prefix", default_value = "local", value_parser = StoreTarget::parse)]
+    pub store: StoreTarget,
     /// The session index: an SQLite file (default: `index.sqlite3` in the
     /// data dir) or `postgres://user:password@host:port/dbname`, a
     /// PostgreSQL database (created tables are migrated at start).
@@ -101,11 +108,18 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
     let state = AppState::open_at(
         &args.data_dir,
         &index,
+        &args.store,
         config,
         model,
         Some(args.web_dir.clone()),
     )
-    .with_context(|| format!("opening the data dir {}", args.data_dir.display()))?;
+    .with_context(|| {
+        format!(
+            "opening the data dir {} (recordings: {})",
+            args.data_dir.display(),
+            args.store
+        )
+    })?;
     drop(entered);
     runtime.block_on(async move {
         let listener = tokio::net::TcpListener::bind(&args.addr)

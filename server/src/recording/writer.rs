@@ -11,8 +11,9 @@
 //! memory stays flat however long the session (see the recorder's docs).
 //! On `Finish` it copies the working file into the chunked, compressed
 //! recording (through `<id>.mcap.repairing`), adds the trial metrics of the
-//! ticks read on the way to the summary, syncs it, renames it to
-//! `<id>.mcap`, removes the working file and answers on a oneshot channel.
+//! ticks read on the way to the summary, syncs it, publishes it to the
+//! store (renamed to `<id>.mcap`, or uploaded: this thread waits for the
+//! upload), removes the working file and answers on a oneshot channel.
 
 use std::fs::File;
 use std::io::BufWriter;
@@ -24,7 +25,7 @@ use tokio::sync::oneshot;
 use prometheus_client::metrics::counter::Counter;
 
 use super::recorder::{RecordError, Recorder};
-use super::store::{SessionId, Store};
+use super::store::{SessionId, Store, StoreError};
 use crate::session::batch::with_metrics;
 use crate::session::messages::{
     Event, MetaRecord, SummaryRecord, TickRecord, normalise_ticks, topics,
@@ -69,10 +70,11 @@ pub enum WriterMsg {
 pub struct Finished {
     /// The summary written (with the trial metrics).
     pub summary: SummaryRecord,
-    /// The file.
+    /// Its local copy.
     pub path: PathBuf,
-    /// Its size.
-    pub bytes: u64,
+    /// Its size once it is in the store; `None` while its upload is
+    /// pending (the file is kept, see `Store::upload_pending`).
+    pub bytes: Option<u64>,
 }
 
 /// Why the writer failed.
@@ -89,6 +91,9 @@ pub enum WriterError {
         /// The error.
         source: std::io::Error,
     },
+    /// Publishing the finished file failed.
+    #[error(transparent)]
+    Store(#[from] StoreError),
     /// The writer thread is gone.
     #[error("the recording writer stopped")]
     Gone,
@@ -346,17 +351,20 @@ fn finish(
         .into_inner()
         .map_err(|e| io(&out)(e.into_error()))?;
     file.sync_all().map_err(io(&out))?;
-    let size = file.metadata().map_err(io(&out))?.len();
     drop(file);
-    let path = store.publish(&out, id).map_err(|e| WriterError::Io {
-        path: e.path,
-        source: e.source,
-    })?;
+    let (path, bytes) = match store.publish(&out, id) {
+        Ok(published) => (published.path, Some(published.bytes)),
+        Err(StoreError::Pending { path, cause }) => {
+            tracing::warn!(session = %id, "recording kept for a later upload: {cause}");
+            (path, None)
+        }
+        Err(e) => return Err(e.into()),
+    };
     std::fs::remove_file(&partial).map_err(io(&partial))?;
     Ok(Finished {
         summary,
         path,
-        bytes: size,
+        bytes,
     })
 }
 
@@ -417,7 +425,7 @@ mod tests {
         assert_eq!(finished.summary, expected);
         let m: TrialMetrics = crate::session::metrics::trial_metrics(&after_reset, &judge);
         assert!((m.duration_s - 100.0 / 30.0).abs() < 1e-9);
-        assert!(finished.bytes > 0 && finished.path.exists());
+        assert!(finished.bytes.is_some_and(|b| b > 0) && finished.path.exists());
         // The working file is gone, and the recording is the file a chunked
         // recorder writes for the same messages, byte for byte.
         assert!(!store.partial_path(id).exists());

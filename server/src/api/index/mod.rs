@@ -23,6 +23,7 @@ mod documents;
 mod migrations;
 pub mod postgres;
 mod programs;
+mod recordings;
 mod runs;
 pub mod sqlite;
 use db::{Db, Row, Value};

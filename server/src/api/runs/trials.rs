@@ -173,8 +173,15 @@ impl RunContext {
             path: partial.clone(),
             source: e.into_error(),
         })?;
-        let path = self.store.publish(&partial, id)?;
-        let bytes = std::fs::metadata(&path).map(|m| m.len()).ok();
+        let bytes = match self.store.publish(&partial, id) {
+            Ok(published) => Some(published.bytes),
+            // Kept in the data dir; the size is indexed once it is uploaded.
+            Err(e) if e.is_pending() => {
+                tracing::warn!(session = %id, "trial recording kept for a later upload: {e}");
+                None
+            }
+            Err(e) => return Err(e.into()),
+        };
         self.index
             .finish(id, SessionState::Finished, &ran.summary, bytes)?;
         self.metrics.trials.inc();
