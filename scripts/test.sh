@@ -38,7 +38,7 @@ export DRIVECOACH_BIN="$PWD/target/release/drivecoach"
 echo "== browser end-to-end tests (real server, Debian Chromium; screenshots in out/e2e/)"
 (cd web && npm run e2e)
 
-echo "== black-box tests against the binary (Python mcap reader, onnxruntime; PostgreSQL in a throwaway cluster)"
+echo "== black-box tests against the binary (Python mcap reader, onnxruntime; PostgreSQL in a throwaway cluster; S3 in moto_server)"
 export DRIVECOACH_BIN="$PWD/target/release/drivecoach"
 pg_virtualenv .venv/bin/python -m pytest -q tests/python
 

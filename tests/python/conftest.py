@@ -34,3 +34,15 @@ def small_dataset(tmp_path_factory) -> Path:
 
 def manifest(path: Path) -> dict:
     return json.loads((path / "manifest.json").read_text())
+
+
+@pytest.fixture
+def moto(tmp_path):
+    """An S3-compatible service (moto_server) on a free loopback port, with
+    the bucket `recordings`; stopped after the test."""
+    from s3 import Moto
+
+    m = Moto(tmp_path / "moto.log").start()
+    m.make_bucket("recordings")
+    yield m
+    m.stop()
