@@ -951,7 +951,10 @@ export interface paths {
             path?: never;
             cookie?: never;
         };
-        /** Download the finished recording (MCAP) */
+        /**
+         * Download the finished recording (MCAP)
+         * @description Streamed from the recording store. One byte range (`Range: bytes=a-b`, `bytes=a-`, `bytes=-n`) is 206 with `Content-Range`; a range starting past the end is 416 `range_not_satisfiable` with `Content-Range: bytes *\/size`; a malformed or multi-range header gets the whole file (200).
+         */
         get: {
             parameters: {
                 query?: never;
@@ -1173,7 +1176,7 @@ export interface paths {
             path?: never;
             cookie?: never;
         };
-        /** Health: `ok` when the session index answers and the recording store is there, else 503 `unavailable` */
+        /** Health: `ok` when the session index and the recording store answer, else 503 `unavailable` */
         get: {
             parameters: {
                 query?: never;
