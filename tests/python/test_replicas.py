@@ -93,14 +93,14 @@ class Replica(Server):
 
 
 @pytest.fixture
-def pair(tmp_path, s3):
+def pair(tmp_path, moto):
     db = "drivecoach_" + uuid.uuid4().hex
     subprocess.run(["createdb", db], check=True)
     cfg = tmp_path / "replica.toml"
     cfg.write_text(REPLICA_CONFIG)
-    store = f"s3://{s3.bucket}/replicas"
-    a = Replica("a", tmp_path / "a", cfg, pg_url(db), store, s3.env).start()
-    b = Replica("b", tmp_path / "b", cfg, pg_url(db), store, s3.env).start()
+    store = "s3://recordings/replicas"
+    a = Replica("a", tmp_path / "a", cfg, pg_url(db), store, moto.env()).start()
+    b = Replica("b", tmp_path / "b", cfg, pg_url(db), store, moto.env()).start()
     yield a, b
     for r in (a, b):
         r.stop()

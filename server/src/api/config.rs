@@ -32,6 +32,11 @@
 //! heartbeat_s = 2.0
 //! stale_after_s = 15.0       # a replica silent this long is taken for dead
 //! run_batch = 8              # trials a run worker takes from the queue at once
+//!
+//! [store]                    # with `--store s3://…` only (these are the defaults)
+//! part_mib = 8               # multipart upload part size, 5 to 5120 MiB
+//! upload_retry_s = 30        # how often failed uploads are tried again
+//! cache_files = 64           # recordings kept in the data dir's read cache
 //! ```
 
 use std::path::Path;
@@ -39,6 +44,7 @@ use std::path::Path;
 use serde::Deserialize;
 
 use super::quotas::QuotaConfig;
+use crate::recording::store::StoreConfig;
 use crate::session::watchdog::{WatchdogConfig, WatchdogConfigError};
 
 /// Live sessions at once, by default. Each costs a 30 Hz loop, a writer
@@ -214,6 +220,8 @@ pub struct ServerConfig {
     pub quotas: QuotaConfig,
     /// This server as a replica.
     pub replica: ReplicaConfig,
+    /// How a remote recording store uploads and caches.
+    pub store: StoreConfig,
 }
 
 /// Why a configuration is refused.
@@ -267,6 +275,7 @@ impl ServerConfig {
     pub fn validate(&self) -> Result<(), ConfigError> {
         self.watchdog.validate()?;
         self.quotas.validate().map_err(ConfigError::Invalid)?;
+        self.store.validate().map_err(ConfigError::Invalid)?;
         if self.auth.mode == AuthMode::Tokens && self.auth.tokens.is_empty() {
             return Err(ConfigError::Invalid(
                 "auth mode `tokens` needs at least one [[auth.tokens]] entry".into(),

@@ -1,5 +1,6 @@
-//! A live session's WebSocket that reached a replica other than the one
-//! running its loop is proxied to the owner: this replica opens the same
+//! A live session's WebSocket (or one of its live HTTP views: geometry,
+//! expert path) that reached a replica other than the one running its
+//! loop is proxied to the owner. For the socket: this replica opens the same
 //! path and query (the ticket or token included: tickets are shared
 //! through the index, and the owner checks access as for any client) on
 //! the owner's address, answers the client with the owner's refusal if
@@ -57,6 +58,50 @@ pub async fn owner_elsewhere(state: &AppState, id: SessionId) -> ApiResult<Optio
             .map(|r| r.url))
     })
     .await
+}
+
+/// The HTTP client of the proxied views (one connection pool per process).
+fn client() -> &'static reqwest::Client {
+    static CLIENT: std::sync::OnceLock<reqwest::Client> = std::sync::OnceLock::new();
+    CLIENT.get_or_init(|| {
+        reqwest::Client::builder()
+            .timeout(std::time::Duration::from_secs(10))
+            .build()
+            .unwrap_or_default()
+    })
+}
+
+/// `GET path` on the owner with the caller's Authorization, decoded. The
+/// caller's access was checked here already (the index is shared); the
+/// owner's refusal of another kind is a conflict that quotes it.
+pub async fn get_from_owner<T: serde::de::DeserializeOwned>(
+    state: &AppState,
+    owner_url: &str,
+    path: &str,
+    headers: &HeaderMap,
+) -> ApiResult<T> {
+    let gone = |e: reqwest::Error| ApiError::Unavailable {
+        what: "the replica running this session",
+        source: Box::new(e),
+    };
+    let url = format!("{}{path}", owner_url.trim_end_matches('/'));
+    let mut req = client()
+        .get(&url)
+        .header(PROXIED_HEADER, state.replica.name.as_str());
+    if let Some(auth) = headers.get(header::AUTHORIZATION) {
+        req = req.header(header::AUTHORIZATION, auth.clone());
+    }
+    let res = req.send().await.map_err(gone)?;
+    let status = res.status();
+    let body = res.bytes().await.map_err(gone)?;
+    if !status.is_success() {
+        let why: serde_json::Value = serde_json::from_slice(&body).unwrap_or_default();
+        return Err(ApiError::Conflict(format!(
+            "the replica running this session answered {status}: {}",
+            why["error"]["message"].as_str().unwrap_or("(no message)")
+        )));
+    }
+    serde_json::from_slice(&body).map_err(ApiError::internal)
 }
 
 /// The owner's WebSocket URL for this request's path and query.

@@ -14,7 +14,8 @@ use super::AppState;
 use super::auth::Caller;
 use super::error::{ApiError, ApiResult};
 use super::extract::ApiPath;
-use super::sessions::{IdPath, blocking, visible};
+use super::proxy;
+use super::sessions::{IdPath, blocking, live_elsewhere, local_copy, visible};
 use crate::recording::reader::read_topic;
 use crate::session::batch::{Executor, Job, Next, StopRule};
 use crate::session::messages::{MetaRecord, topics};
@@ -53,19 +54,25 @@ pub async fn expert_path(
     State(state): State<AppState>,
     caller: Caller,
     ApiPath(p): ApiPath<IdPath>,
+    headers: axum::http::HeaderMap,
 ) -> ApiResult<Json<ExpertPath>> {
     let id = p.parse()?;
     let row = visible(&state, &caller, id).await?;
     let live = state.hub.get(id).map(|l| l.geometry.course.clone());
-    let recording = state.store.recording(id);
+    if live.is_none()
+        && let Some(owner) = live_elsewhere(&state, id, &headers).await?
+    {
+        let path = format!("/api/sessions/{id}/expert-path");
+        return proxy::get_from_owner(&state, &owner, &path, &headers)
+            .await
+            .map(Json);
+    }
+    let store = state.store.clone();
     let path = blocking(move || {
         let (course, plant) = match live {
             Some(course) => (course, PlantParams::default()),
             None => {
-                let path = recording.ok_or(ApiError::NotFound {
-                    what: "recording",
-                    id: id.to_string(),
-                })?;
+                let path = local_copy(&store, id)?;
                 let meta: MetaRecord = read_topic(&path, topics::META)
                     .map_err(ApiError::internal)?
                     .pop()

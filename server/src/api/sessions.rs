@@ -20,9 +20,10 @@ use super::extract::{ApiJson, ApiPath, ApiQuery};
 use super::index::{Filter, ProgramStep, SessionRow, guidance_of};
 use super::live::LiveSession;
 use super::programs;
+use super::proxy;
 use super::settings::{CourseChoice, CreateSession, SessionSettings};
 use crate::recording::reader::{read_tick_records, read_topic};
-use crate::recording::store::SessionId;
+use crate::recording::store::{SessionId, Store};
 use crate::recording::wall_clock_ns;
 use crate::recording::writer::RecordingWriter;
 use crate::session::machine::{LiveMachine, SessionState};
@@ -184,6 +185,19 @@ pub async fn blocking<T: Send + 'static>(
     tokio::task::spawn_blocking(f)
         .await
         .map_err(ApiError::internal)?
+}
+
+/// The address of the replica running session `id` live, when that is
+/// another one (and this request was not proxied here by it).
+pub async fn live_elsewhere(
+    state: &AppState,
+    id: SessionId,
+    headers: &axum::http::HeaderMap,
+) -> ApiResult<Option<String>> {
+    if proxy::was_proxied(headers) {
+        return Ok(None);
+    }
+    proxy::owner_elsewhere(state, id).await
 }
 
 /// A session the caller may see, or 404.
@@ -406,7 +420,7 @@ pub async fn delete(
         ));
     }
     visible(&state, &caller, id).await?;
-    if state.hub.get(id).is_some() {
+    if state.hub.get(id).is_some() || proxy::owner_elsewhere(&state, id).await?.is_some() {
         return Err(ApiError::Conflict(
             "the session is live; finish it first".into(),
         ));
@@ -421,22 +435,33 @@ pub async fn delete(
     Ok(StatusCode::NO_CONTENT)
 }
 
-/// The finished recording's path for a visible session.
-pub async fn recording_path(
+/// A visible session that is not live (its recording, if any, is
+/// finished), or 404 / 409.
+pub async fn finished_recording(
     state: &AppState,
     caller: &Caller,
     id: SessionId,
-) -> ApiResult<std::path::PathBuf> {
-    visible(state, caller, id).await?;
-    if state.hub.get(id).is_some() {
+) -> ApiResult<SessionRow> {
+    let row = visible(state, caller, id).await?;
+    if state.hub.get(id).is_some() || proxy::owner_elsewhere(state, id).await?.is_some() {
         return Err(ApiError::Conflict(
             "the session is live; its recording is not finished".into(),
         ));
     }
-    state.store.recording(id).ok_or(ApiError::NotFound {
-        what: "recording",
-        id: id.to_string(),
-    })
+    Ok(row)
+}
+
+/// A local file of `id`'s finished recording (downloaded from a remote
+/// store into its cache if need be), or 404. Blocks: call it inside
+/// [`blocking`].
+pub fn local_copy(store: &Store, id: SessionId) -> Result<std::path::PathBuf, ApiError> {
+    store
+        .local_copy(id)
+        .map_err(ApiError::internal)?
+        .ok_or(ApiError::NotFound {
+            what: "recording",
+            id: id.to_string(),
+        })
 }
 
 /// A recording as JSON, for plots.
@@ -461,8 +486,10 @@ pub async fn trace(
     ApiPath(p): ApiPath<IdPath>,
 ) -> ApiResult<Json<Trace>> {
     let id = p.parse()?;
-    let path = recording_path(&state, &caller, id).await?;
+    finished_recording(&state, &caller, id).await?;
+    let store = state.store.clone();
     let trace = blocking(move || {
+        let path = local_copy(&store, id)?;
         let bad = |e: crate::recording::reader::ReadError| ApiError::internal(e);
         let meta: Option<MetaRecord> = read_topic(&path, topics::META).map_err(bad)?.pop();
         Ok(Trace {
@@ -483,17 +510,22 @@ pub async fn geometry(
     State(state): State<AppState>,
     caller: Caller,
     ApiPath(p): ApiPath<IdPath>,
+    headers: axum::http::HeaderMap,
 ) -> ApiResult<Json<Geometry>> {
     let id = p.parse()?;
     visible(&state, &caller, id).await?;
     if let Some(live) = state.hub.get(id) {
         return Ok(Json((*live.geometry).clone()));
     }
-    let path = state.store.recording(id).ok_or(ApiError::NotFound {
-        what: "recording",
-        id: id.to_string(),
-    })?;
+    if let Some(owner) = live_elsewhere(&state, id, &headers).await? {
+        let path = format!("/api/sessions/{id}/geometry");
+        return proxy::get_from_owner(&state, &owner, &path, &headers)
+            .await
+            .map(Json);
+    }
+    let store = state.store.clone();
     let meta: Option<MetaRecord> = blocking(move || {
+        let path = local_copy(&store, id)?;
         Ok(read_topic(&path, topics::META)
             .map_err(ApiError::internal)?
             .pop())

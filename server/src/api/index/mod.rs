@@ -24,6 +24,7 @@ mod migrations;
 pub mod postgres;
 mod programs;
 mod queue;
+mod recordings;
 mod replicas;
 mod runs;
 pub mod sqlite;
