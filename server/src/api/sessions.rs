@@ -75,7 +75,8 @@ pub struct SessionView {
     pub summary: Option<SummaryRecord>,
     /// The automated run it belongs to.
     pub run_id: Option<SessionId>,
-    /// Recording size once finished, bytes.
+    /// Recording size once finished and in the store, bytes (absent while
+    /// its upload to a remote store is pending).
     pub recording_bytes: Option<u64>,
     /// The guidance mode in force (from the settings).
     pub guidance: GuidanceChoice,

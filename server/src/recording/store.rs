@@ -370,18 +370,26 @@ impl Store {
         recording: &Recording,
         range: Range<u64>,
     ) -> Result<BoxStream<'static, std::io::Result<Bytes>>, StoreError> {
-        let Some(path) = &recording.file else {
-            return match &self.inner.s3 {
-                Some(s3) => s3.remote.read(recording.id, range).await,
-                None => Err(StoreError::Config(
-                    "an object without a remote store".into(),
-                )),
-            };
-        };
         use tokio::io::{AsyncReadExt, AsyncSeekExt};
-        let mut file = tokio::fs::File::open(path)
-            .await
-            .map_err(StoreError::io(path))?;
+        let opened = match &recording.file {
+            Some(path) => Some((path, tokio::fs::File::open(path).await)),
+            None => None,
+        };
+        let (path, mut file) = match (opened, &self.inner.s3) {
+            (Some((path, Ok(file))), _) => (path, file),
+            // An upload pending when the recording was opened went up since
+            // (its file moved to the cache): the object has the same bytes.
+            (Some((_, Err(e))), Some(s3)) if e.kind() == std::io::ErrorKind::NotFound => {
+                return s3.remote.read(recording.id, range).await;
+            }
+            (Some((path, Err(e))), _) => return Err(StoreError::io(path)(e)),
+            (None, Some(s3)) => return s3.remote.read(recording.id, range).await,
+            (None, None) => {
+                return Err(StoreError::Config(
+                    "an object without a remote store".into(),
+                ));
+            }
+        };
         file.seek(std::io::SeekFrom::Start(range.start))
             .await
             .map_err(StoreError::io(path))?;

@@ -2944,7 +2944,8 @@ export interface components {
             program?: components["schemas"]["ProgramStep"] | null;
             /**
              * Format: uint64
-             * @description Recording size once finished, bytes.
+             * @description Recording size once finished and in the store, bytes (absent while
+             *     its upload to a remote store is pending).
              */
             recording_bytes?: number | null;
             /** @description The automated run it belongs to. */
