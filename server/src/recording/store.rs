@@ -457,7 +457,9 @@ impl Store {
     }
 }
 
-/// Bytes read from a file at a time when streaming it.
+/// Bytes read from a file at a time when streaming it: each read is a hop
+/// through tokio's blocking pool, so not too few; a download holds one
+/// such buffer, so not too many.
 const READ_CHUNK_BYTES: usize = 64 * 1024;
 
 #[cfg(test)]

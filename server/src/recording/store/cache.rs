@@ -66,9 +66,13 @@ impl Cache {
     /// there is one.
     pub fn get(&self, id: SessionId) -> Option<PathBuf> {
         let path = self.path(id);
-        let file = std::fs::File::options().write(true).open(&path).ok()?;
+        if !path.is_file() {
+            return None;
+        }
         // Best effort: an untouched file is only evicted a little early.
-        let _ = file.set_modified(SystemTime::now());
+        if let Ok(file) = std::fs::File::options().write(true).open(&path) {
+            let _ = file.set_modified(SystemTime::now());
+        }
         Some(path)
     }
 

@@ -210,7 +210,7 @@ mod tests {
             "S3://rec",
             "rec",
             "",
-            "file:///tmp",
+            "file:///var/rec",
             "s3:/rec",
         ] {
             assert_eq!(
