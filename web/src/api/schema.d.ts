@@ -3370,6 +3370,8 @@ export interface components {
              * @description Largest |steering-wheel angle|, deg.
              */
             peak_wheel_angle_deg: number;
+            /** @description The replica that ran it. */
+            replica?: string | null;
             /**
              * Format: double
              * @description Steering reversals per minute (filtered angle, 3° gap).
