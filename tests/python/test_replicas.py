@@ -245,3 +245,56 @@ def test_kill_a_mid_session_b_aborts_it_and_a_repairs_it(pair):
     assert ticks_of(raw) > 30
     status, row = b.json("GET", f"/api/sessions/{sid}")
     assert row["state"] == "aborted" and row["recording_bytes"] == len(raw), row
+
+
+def nginx_binary():
+    import shutil
+    return shutil.which("nginx") or ("/usr/sbin/nginx" if os.path.exists("/usr/sbin/nginx") else None)
+
+
+@pytest.mark.skipif(nginx_binary() is None, reason="needs nginx (Debian's package; .ci/run installs it)")
+def test_the_shipped_load_balancer_config_serves_both_replicas(pair, tmp_path):
+    """deploy/nginx.conf in front of A and B (its upstreams pointed at their
+    loopback ports): round robin with no stickiness, yet a ticket from one
+    replica opens the socket wherever it lands, and the session is driven
+    to its end through the balancer."""
+    a, b = pair
+    from s3 import free_port
+    port = free_port()
+    conf = (ROOT / "deploy" / "nginx.conf").read_text()
+    conf = conf.replace("server replica-a:8080", "server " + a.url.removeprefix("http://"))
+    conf = conf.replace("server replica-b:8080", "server " + b.url.removeprefix("http://"))
+    conf = conf.replace("listen 8080;", f"listen 127.0.0.1:{port};\n    access_log off;")
+    (tmp_path / "logs").mkdir()
+    (tmp_path / "nginx.conf").write_text(conf)
+    proc = subprocess.Popen([nginx_binary(), "-p", str(tmp_path), "-c", str(tmp_path / "nginx.conf"),
+                             "-g", f"daemon off; pid {tmp_path}/nginx.pid; error_log {tmp_path}/logs/error.log;"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        lb = Server(tmp_path, tmp_path)
+        lb.url = f"http://127.0.0.1:{port}"
+        def up():
+            assert proc.poll() is None, (tmp_path / "logs" / "error.log").read_text()
+            try:
+                return lb.http("GET", "/healthz", token=None)[1] == b"ok"
+            except OSError:
+                return False
+        wait_for(up, 10, "nginx")
+        # Three requests per session, or four: round robin then puts the
+        # socket on the owner, or on the other replica.
+        for i in range(4):
+            sid = create_session(lb)
+            status, t = lb.json("POST", f"/api/sessions/{sid}/ws-ticket", token=TRAINEE)
+            assert status == 200, t
+            if i % 2:
+                assert lb.json("GET", "/api/me", token=TRAINEE)[0] == 200
+            url = f"ws://127.0.0.1:{port}/api/sessions/{sid}/ws?ticket={t['ticket']}"
+            summary = asyncio.run(drive_to_end(url, 0.5))
+            assert summary["summary"]["ticks"] > 0
+        owners = psql(a, "SELECT DISTINCT replica FROM sessions").split()
+        assert sorted(owners) == ["a", "b"], owners
+        # Some of those sockets landed on the replica that did not own them.
+        assert a.metric("ws_proxied") + b.metric("ws_proxied") >= 1
+    finally:
+        proc.terminate()
+        proc.wait(timeout=10)
