@@ -98,11 +98,11 @@ impl Index {
 
     /// Take up to `limit` of the oldest queued trials for this replica.
     /// An empty queue is seen by a read alone (idle workers poll it; no
-    /// write transaction, no disk sync).
+    /// write transaction, no write lock).
     pub fn claim_trials(&self, now_ms: i64, limit: usize) -> Result<Vec<Claim>, IndexError> {
-        let waiting = self.db.run(|c| {
-            c.query_opt("SELECT 1 FROM trials WHERE state = 'queued' LIMIT 1", &[])
-        })?;
+        let waiting = self
+            .db
+            .run(|c| c.query_opt("SELECT 1 FROM trials WHERE state = 'queued' LIMIT 1", &[]))?;
         if waiting.is_none() {
             return Ok(Vec::new());
         }
