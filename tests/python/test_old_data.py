@@ -51,4 +51,4 @@ def test_an_old_data_dir_is_migrated_and_still_serves(old_server):
     assert series["best_session_id"] is None
     old_server.stop()
     version = sqlite3.connect(old_server.data_dir / "index.sqlite3").execute("PRAGMA user_version").fetchone()[0]
-    assert version == 3
+    assert version == 4
