@@ -1,6 +1,8 @@
 //! The HTTP/WebSocket server: axum routes and their adapters — auth,
-//! sessions, the live loops' hub, automated runs, the MCAP store and its
-//! SQLite index, metrics and the OpenAPI document. The domain lives in
+//! sessions, the live loops' hub, automated runs (a queue in the index),
+//! the MCAP store (data dir or S3) and its index (SQLite or PostgreSQL),
+//! this server as one replica of several (`replica`, `proxy`), metrics
+//! and the OpenAPI document. The domain lives in
 //! `session`, `guidance`, `expert`, `sim`; this layer only wires it to the
 //! network, the disk and the clock.
 //!
