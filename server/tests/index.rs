@@ -313,6 +313,9 @@ mod cases {
         a.queue_run(run, "ana", 1_000, &serde_json::json!({"n": 1}), 3)?;
         assert_eq!(a.claim_trials(1_000, 2)?.len(), 2);
         assert_eq!(b.reap(500)?, Default::default(), "nobody is stale yet");
+        let owner = b.live_owner(live.id)?.map(|r| r.name);
+        assert_eq!(owner.as_deref(), Some("a"));
+        assert_eq!(a.live_owner(live.id)?, None, "not elsewhere for its owner");
         b.heartbeat("http://b:1", 20_000)?;
         let swept = b.reap(10_000)?;
         assert_eq!((swept.sessions_aborted, swept.trials_requeued), (1, 2));

@@ -9,7 +9,6 @@ whole again when it returns."""
 
 import asyncio
 import io
-import json
 import os
 import subprocess
 import time
@@ -17,10 +16,9 @@ import uuid
 
 import pytest
 from mcap.reader import make_reader
-from websockets.asyncio.client import connect
 
 from conftest import ROOT, binary
-from test_serve import CONFIG, Server, create_session, drive, recv_json
+from test_serve import CONFIG, Server, create_session, drive_to_end
 
 pytestmark = pytest.mark.skipif(
     "PGHOST" not in os.environ,
@@ -48,21 +46,8 @@ class PgServer(Server):
         super().__init__(data_dir, config)
         self.index = index
 
-    def start(self):
-        self.proc = subprocess.Popen(
-            [binary(), "serve", "--addr", "127.0.0.1:0", "--data-dir", str(self.data_dir),
-             "--config", str(self.config), "--web-dir", str(self.data_dir / "no-web"),
-             "--index", self.index],
-            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        line = self.proc.stdout.readline()
-        assert line.startswith("listening on http://"), (line, self.proc.stderr.read())
-        self.url = line.split("listening on ", 1)[1].strip()
-        deadline = time.monotonic() + 20
-        while time.monotonic() < deadline:
-            if self.http("GET", "/healthz", token=None)[1] == b"ok":
-                return self
-            time.sleep(0.05)
-        raise AssertionError("server did not become healthy")
+    def extra_args(self):
+        return ["--index", self.index]
 
 
 @pytest.fixture
@@ -106,19 +91,7 @@ def test_sessions_runs_and_recordings_through_a_postgres_index(pg_server, tmp_pa
 
     sid = create_session(pg_server)
 
-    async def live():
-        async with connect(pg_server.ws_url(sid)) as ws:
-            assert (await recv_json(ws))["type"] == "status"
-            await ws.send(json.dumps({"type": "control", "command": "start"}))
-            await drive(ws, 1.5, [])
-            await ws.send(json.dumps({"type": "control", "command": "finish"}))
-            for _ in range(400):
-                m = await recv_json(ws)
-                if m["type"] == "summary":
-                    return m
-        raise AssertionError("no summary")
-
-    summary = asyncio.run(live())
+    summary = asyncio.run(drive_to_end(pg_server.ws_url(sid), 1.5))
     assert summary["summary"]["ticks"] > 0
 
     status, listed = pg_server.json("GET", "/api/sessions?limit=50")

@@ -28,8 +28,9 @@ import pytest
 from mcap.reader import make_reader
 from websockets.asyncio.client import connect
 
-from conftest import ROOT, binary
-from test_serve import CONFIG, TRAINEE, Server, create_session, drive, recv_json
+from conftest import ROOT
+from test_postgres import wait_run
+from test_serve import CONFIG, TRAINEE, Server, create_session, drive, drive_to_end, recv_json
 
 pytestmark = pytest.mark.skipif(
     "PGHOST" not in os.environ,
@@ -59,27 +60,11 @@ class Replica(Server):
 
     def __init__(self, name, data_dir, config, index, store, env):
         super().__init__(data_dir, config)
-        self.name, self.index, self.store, self.env = name, index, store, env
+        self.name, self.index, self.store = name, index, store
+        self.env = {**os.environ, **env}
 
-    def start(self):
-        self.proc = subprocess.Popen(
-            [binary(), "serve", "--addr", "127.0.0.1:0", "--data-dir", str(self.data_dir),
-             "--config", str(self.config), "--web-dir", str(self.data_dir / "no-web"),
-             "--index", self.index, "--store", self.store, "--replica", self.name],
-            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
-            env={**os.environ, **self.env})
-        line = self.proc.stdout.readline()
-        assert line.startswith("listening on http://"), line
-        self.url = line.split("listening on ", 1)[1].strip()
-        deadline = time.monotonic() + 20
-        while time.monotonic() < deadline:
-            try:
-                if self.http("GET", "/healthz", token=None)[1] == b"ok":
-                    return self
-            except OSError:
-                pass
-            time.sleep(0.05)
-        raise AssertionError(f"replica {self.name} did not become healthy")
+    def extra_args(self):
+        return ["--index", self.index, "--store", self.store, "--replica", self.name]
 
     def kill(self):
         self.proc.send_signal(signal.SIGKILL)
@@ -121,30 +106,9 @@ def wait_for(predicate, timeout, what):
     raise AssertionError(f"timed out waiting for {what}")
 
 
-def wait_run(server, run_id, timeout=180):
-    def over():
-        status, run = server.json("GET", f"/api/runs/{run_id}")
-        assert status == 200, run
-        return run if run["status"] != "running" else None
-    return wait_for(over, timeout, f"run {run_id}")
-
-
 def ticks_of(raw: bytes) -> int:
     reader = make_reader(io.BytesIO(raw))
     return sum(1 for _, ch, _ in reader.iter_messages() if ch.topic == "/drivecoach/tick")
-
-
-async def drive_to_end(url, seconds):
-    async with connect(url) as ws:
-        assert (await recv_json(ws))["type"] == "status"
-        await ws.send(json.dumps({"type": "control", "command": "start"}))
-        await drive(ws, seconds, [])
-        await ws.send(json.dumps({"type": "control", "command": "finish"}))
-        for _ in range(400):
-            m = await recv_json(ws)
-            if m["type"] == "summary":
-                return m
-    raise AssertionError("no summary")
 
 
 def test_a_session_on_a_is_listed_reviewed_and_downloaded_on_b(pair):

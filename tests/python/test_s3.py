@@ -28,7 +28,7 @@ from websockets.asyncio.client import connect
 from conftest import ROOT, binary
 from s3 import Moto, free_port
 from test_postgres import read_ticks, wait_run
-from test_serve import CONFIG, INSTRUCTOR, Server, create_session, drive, recv_json
+from test_serve import CONFIG, INSTRUCTOR, Server, create_session, drive, drive_to_end, recv_json
 
 BUCKET = "recordings"
 # Parts of S3's smallest size (moto enforces it); failed uploads retried
@@ -48,25 +48,9 @@ class S3Server(Server):
         super().__init__(data_dir, config)
         self.store, self.env, self.log, self.index = store, env, log, index
 
-    def args(self):
+    def extra_args(self):
         extra = ["--index", str(self.index)] if self.index else []
-        return [binary(), "serve", "--addr", "127.0.0.1:0", "--data-dir", str(self.data_dir),
-                "--config", str(self.config), "--web-dir", str(self.data_dir / "no-web"),
-                "--store", self.store, *extra]
-
-    def start(self):
-        with open(self.log, "ab") as log:
-            self.proc = subprocess.Popen(self.args(), cwd=ROOT, env=self.env, stdout=subprocess.PIPE,
-                                         stderr=log, text=True)
-        line = self.proc.stdout.readline()
-        assert line.startswith("listening on http://"), (line, self.log.read_text())
-        self.url = line.split("listening on ", 1)[1].strip()
-        deadline = time.monotonic() + 20
-        while time.monotonic() < deadline:
-            if self.http("GET", "/healthz", token=None)[1] == b"ok":
-                return self
-            time.sleep(0.05)
-        raise AssertionError(f"server did not become healthy: {self.log.read_text()}")
+        return ["--store", self.store, *extra]
 
     def get(self, path, headers=None):
         """GET with extra headers: (status, headers, body)."""
@@ -93,19 +77,7 @@ def s3_server(moto, tmp_path, prefix="site-a", data="data", **kw):
 def finish_live(server, sid, seconds=1.5):
     """Drive session `sid` over the WebSocket for `seconds`, then finish it;
     its summary frame."""
-    async def live():
-        async with connect(server.ws_url(sid)) as ws:
-            assert (await recv_json(ws))["type"] == "status"
-            await ws.send(json.dumps({"type": "control", "command": "start"}))
-            await drive(ws, seconds, [])
-            await ws.send(json.dumps({"type": "control", "command": "finish"}))
-            for _ in range(400):
-                m = await recv_json(ws, timeout=15)
-                if m["type"] == "summary":
-                    return m
-        raise AssertionError("no summary")
-
-    return asyncio.run(live())
+    return asyncio.run(drive_to_end(server.ws_url(sid), seconds))
 
 
 def finished_files(data_dir):

@@ -40,18 +40,33 @@ TICK_HZ = 30
 
 
 class Server:
+    """`drivecoach serve` on a free loopback port. Subclasses add options
+    (`extra_args`), an environment (`env`) and a log file (`log`)."""
+
+    env = None
+    log = None
+
     def __init__(self, data_dir: Path, config: Path):
         self.data_dir, self.config = data_dir, config
         self.proc = None
         self.url = None
 
+    def extra_args(self) -> list:
+        return []
+
     def start(self):
-        self.proc = subprocess.Popen(
-            [binary(), "serve", "--addr", "127.0.0.1:0", "--data-dir", str(self.data_dir),
-             "--config", str(self.config), "--web-dir", str(self.data_dir / "no-web")],
-            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+        err = open(self.log, "ab") if self.log else subprocess.DEVNULL
+        try:
+            self.proc = subprocess.Popen(
+                [binary(), "serve", "--addr", "127.0.0.1:0", "--data-dir", str(self.data_dir),
+                 "--config", str(self.config), "--web-dir", str(self.data_dir / "no-web"),
+                 *self.extra_args()],
+                cwd=ROOT, stdout=subprocess.PIPE, stderr=err, text=True, env=self.env)
+        finally:
+            if self.log:
+                err.close()
         line = self.proc.stdout.readline()
-        assert line.startswith("listening on http://"), line
+        assert line.startswith("listening on http://"), (line, self.log_text())
         self.url = line.split("listening on ", 1)[1].strip()
         deadline = time.monotonic() + 20
         while time.monotonic() < deadline:
@@ -61,7 +76,10 @@ class Server:
             except OSError:
                 pass
             time.sleep(0.05)
-        raise AssertionError("server did not become healthy")
+        raise AssertionError(f"server did not become healthy: {self.log_text()}")
+
+    def log_text(self) -> str:
+        return self.log.read_text() if self.log and self.log.exists() else ""
 
     def stop(self, sig=signal.SIGTERM):
         if self.proc and self.proc.poll() is None:
@@ -132,6 +150,21 @@ async def drive(ws, seconds, frames, start_k=0, sent=None):
             except asyncio.TimeoutError:
                 break
     return k
+
+
+async def drive_to_end(url, seconds):
+    """Open the session's socket at `url`, start, drive for `seconds`,
+    finish: its summary frame."""
+    async with connect(url) as ws:
+        assert (await recv_json(ws))["type"] == "status"
+        await ws.send(json.dumps({"type": "control", "command": "start"}))
+        await drive(ws, seconds, [])
+        await ws.send(json.dumps({"type": "control", "command": "finish"}))
+        for _ in range(400):
+            m = await recv_json(ws, timeout=15)
+            if m["type"] == "summary":
+                return m
+    raise AssertionError("no summary")
 
 
 def mcap_messages(path):

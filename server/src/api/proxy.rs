@@ -27,7 +27,6 @@ use super::error::{ApiError, ApiResult};
 use super::protocol::{WS_HARD_LIMIT_BYTES, WS_READ_BUFFER_BYTES};
 use super::sessions::{blocking, now_ms};
 use crate::recording::store::SessionId;
-use crate::session::machine::SessionState;
 
 /// Marks a request one replica proxied to another (value: its name).
 pub const PROXIED_HEADER: &str = "x-drivecoach-proxied-by";
@@ -42,18 +41,8 @@ pub fn was_proxied(headers: &HeaderMap) -> bool {
 pub async fn owner_elsewhere(state: &AppState, id: SessionId) -> ApiResult<Option<String>> {
     let (index, replica) = (state.index.clone(), state.replica.clone());
     blocking(move || {
-        let Some(row) = index.get(id).map_err(ApiError::internal)? else {
-            return Ok(None);
-        };
-        if matches!(row.state, SessionState::Finished | SessionState::Aborted) {
-            return Ok(None);
-        }
-        let owner = index.session_replica(id).map_err(ApiError::internal)?;
-        let Some(owner) = owner.filter(|o| *o != replica.name) else {
-            return Ok(None);
-        };
-        let row = index.replica_row(&owner).map_err(ApiError::internal)?;
-        Ok(row
+        let owner = index.live_owner(id).map_err(ApiError::internal)?;
+        Ok(owner
             .filter(|r| replica.fresh(r.heartbeat_ms, now_ms()))
             .map(|r| r.url))
     })

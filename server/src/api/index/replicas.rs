@@ -100,6 +100,28 @@ impl Index {
             .flatten())
     }
 
+    /// The replica running session `id`, when the session is not over and
+    /// that replica is another one: one query.
+    pub fn live_owner(&self, id: SessionId) -> Result<Option<ReplicaRow>, IndexError> {
+        let row = self.db.run(|c| {
+            c.query_opt(
+                &format!(
+                    "SELECT r.name, r.url, r.heartbeat_ms FROM sessions s JOIN replicas r ON r.name = s.replica
+                     WHERE s.id = $1 AND s.replica <> $2 AND s.state IN {UNFINISHED}"
+                ),
+                &[id.to_string().into(), self.replica.as_ref().into()],
+            )
+        })?;
+        row.map(|r| {
+            Ok(ReplicaRow {
+                name: r.text(0, "replicas.name")?,
+                url: r.text(1, "replicas.url")?,
+                heartbeat_ms: r.int(2, "replicas.heartbeat_ms")?,
+            })
+        })
+        .transpose()
+    }
+
     /// Close what replicas whose heartbeat is older than `stale_before_ms`
     /// left open: their unfinished sessions become `aborted`, their
     /// running trials go back to the queue (or fail after

@@ -226,16 +226,13 @@ impl Workers {
 
     fn settle(&self, c: &Claim, outcome: Result<TrialResult, String>) -> Result<(), IndexError> {
         let text = match &outcome {
-            Ok(r) => serde_json::to_string(r).map_err(|source| IndexError::Json {
+            Ok(r) => Ok(serde_json::to_string(r).map_err(|source| IndexError::Json {
                 column: "trials.result",
                 source,
-            })?,
-            Err(e) => e.clone(),
+            })?),
+            Err(e) => Err(e.as_str()),
         };
-        let outcome = match &outcome {
-            Ok(_) => Ok(text.as_str()),
-            Err(_) => Err(text.as_str()),
-        };
+        let outcome = text.as_ref().map(String::as_str).map_err(|e| *e);
         if !self.index.settle_trial(c, outcome)? {
             tracing::warn!(
                 run = %c.run_id,
