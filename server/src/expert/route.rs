@@ -9,6 +9,11 @@
 //! where every driver uses all the room. It keeps `clearance_m` from cones
 //! (less where a lane is barely wider than the car: `Corridor::with_margin`).
 //!
+//! It plans for a comfortable lateral acceleration where the course
+//! allows ([`COMFORT_ACCEL_MPS2`]), and for more only where the corridor
+//! needs it (one LP says how much the bare corridor needs at least): a
+//! driver gives up margin before it gives up smoothness.
+//!
 //! If that plan is infeasible, the driver drops the late commitment, then
 //! keeps less and less of its clearance (`MARGIN_LADDER`), down to none;
 //! only if the bare corridor admits no path is the course undrivable at
@@ -47,6 +52,20 @@ const MAX_COMMIT_SHARE: f64 = 1.0 / 3.0;
 /// How far past the finish line the plan reaches, m: the car's rear is
 /// still alongside the last cones when its centre crosses the line.
 const PAST_FINISH_M: f64 = 10.0;
+
+/// The lateral acceleration a driver plans for when the course allows,
+/// m/s² (0.4 g): a plan keeps its curvature under
+/// `max(COMFORT_ACCEL_MPS2 / v², NEED_FACTOR · least needed)`, never above
+/// [`curvature_limit_per_m`]. Without it the margin ladder kept the widest
+/// margin that fitted under the tyres' limit, and at 30 km/h ISO 3888-2
+/// was planned at 7.7 m/s² with the wheel at 300° and 530 °/s — a line no
+/// torque-limited guidance can turn the wheel through (d1 as θd hands
+/// off: 0/50). Measured: 2, 3 and 4 m/s² (docs/experts.md).
+pub const COMFORT_ACCEL_MPS2: f64 = 4.0;
+
+/// How much more curvature than the least any path needs a plan may use
+/// when that least is above the comfortable one: room for a margin.
+const NEED_FACTOR: f64 = 1.5;
 
 /// The largest curvature a plan for `speed_mps` may have.
 pub fn curvature_limit_per_m(vehicle: &VehicleParams, speed_mps: f64) -> f64 {
@@ -124,19 +143,24 @@ pub fn plan(
     let shape = CarShape::of(vehicle);
     let x_to = course.finish_x_m + PAST_FINISH_M;
     let kappa = curvature_limit_per_m(vehicle, speed_mps);
-    let request = Request {
+    let mut request = Request {
         y_start_m: from.y_m,
         slope_start: from.slope,
         curvature_max_per_m: kappa,
         weights: weights(params),
     };
+    let bare = Corridor::new(course, &shape, from.x_m, x_to, from.y_m);
+    if let Ok((needed, _)) = planner::least_peak_curvature(&bare, &request) {
+        let v = speed_mps.max(MIN_PLAN_SPEED_MPS);
+        let comfort = COMFORT_ACCEL_MPS2 / (v * v);
+        request.curvature_max_per_m = kappa.min(comfort.max(NEED_FACTOR * needed));
+    }
     let slowness = (1.0 - speed_mps / MAX_TRIAL_SPEED_MPS).clamp(0.0, 1.0);
     let lead = params.lead_m.max(0.0) * slowness;
     let hold = params.start_delay_m.max(0.0) * slowness;
     let clearance = params.clearance_m;
     let attempts = std::iter::once((lead, hold, clearance))
         .chain(MARGIN_LADDER.iter().map(|f| (0.0, 0.0, f * clearance)));
-    let bare = Corridor::new(course, &shape, from.x_m, x_to, from.y_m);
     for (lead, hold, margin) in attempts {
         let corridor = if lead > 0.0 || hold > 0.0 {
             Corridor::new(
