@@ -102,12 +102,6 @@ const VEHICLE_RESPONSE_S: f64 = 0.05;
 const YAW_PREDICTION_FROM_MPS: f64 = 15.0 / 3.6;
 const YAW_PREDICTION_FULL_MPS: f64 = 30.0 / 3.6;
 
-/// Speeds between which the predicted curvature moves from the wheel's
-/// steady-state curvature to the yaw rate's, m/s (45 and 60 km/h; measured,
-/// docs/experts.md).
-const YAW_CURVATURE_FROM_MPS: f64 = 45.0 / 3.6;
-const YAW_CURVATURE_FULL_MPS: f64 = 60.0 / 3.6;
-
 /// Share of its own delays (reaction, arm lag, half a hold) the driver
 /// feeds the planned curvature forward over: the arm's lag is first order,
 /// so a command is mostly in force before a full lag has passed, and
@@ -295,20 +289,7 @@ impl HumanDriver {
         let yaw_weight = ((speed - YAW_PREDICTION_FROM_MPS)
             / (YAW_PREDICTION_FULL_MPS - YAW_PREDICTION_FROM_MPS))
             .clamp(0.0, 1.0);
-        // Which curvature: below 45 km/h the steady-state curvature of the
-        // wheel's angle (the car follows its wheel almost at once); from
-        // 60 km/h the yaw rate (the car's yaw lags its wheel there). Between,
-        // a linear blend. Predicting with the yaw rate at low speed closed a
-        // loop through the car's yaw response that rang at about 2 Hz (d2
-        // oscillating ±300° at 30 km/h in ISO 3888-2); with the wheel alone
-        // at 60 km/h every expert failed ISO 3888-2 (docs/experts.md).
-        let steady = v.wheelbase_m() + v.understeer_gradient_rad_per_mps2() * speed * speed;
-        let from_wheel = obs.state.wheel.angle_rad / v.steering_ratio / steady;
-        let from_yaw = car.yaw_rate_radps / speed;
-        let w = ((speed - YAW_CURVATURE_FROM_MPS)
-            / (YAW_CURVATURE_FULL_MPS - YAW_CURVATURE_FROM_MPS))
-            .clamp(0.0, 1.0);
-        let car_curvature = yaw_weight * (w * from_yaw + (1.0 - w) * from_wheel);
+        let car_curvature = yaw_weight * car.yaw_rate_radps / speed;
         let x_m = car.x_m + ahead_m * course_angle.cos();
         let y_m = car.y_m + ahead_m * course_angle.sin() + 0.5 * car_curvature * ahead_m * ahead_m;
         let angle = course_angle + car_curvature * ahead_m;

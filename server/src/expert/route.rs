@@ -43,8 +43,13 @@ const MIN_PLAN_SPEED_MPS: f64 = 3.0;
 /// old ladder (1, ½, 0) left none — ISO 3888-2 at 45 km/h fits with 0.25–0.3
 /// of the experts' clearance, at 60 km/h with 0.1 (docs/experts.md); a plan
 /// with no margin grazes the cones by design and any tracking error hits.
+/// 0.125 and 0.075 were added with the comfortable curvature bound: at
+/// 45 km/h ISO 3888-2 then fits 0.12–0.13 m, and d3 (clearance 1 m) fell
+/// from 0.125 to the 0.1 rung and hit the return set (0/10 → 10/10).
 /// Each infeasible rung costs one QP (tens of milliseconds).
-const MARGIN_LADDER: [f64; 9] = [1.0, 0.5, 0.35, 0.25, 0.2, 0.15, 0.1, 0.05, 0.0];
+const MARGIN_LADDER: [f64; 11] = [
+    1.0, 0.5, 0.35, 0.25, 0.2, 0.15, 0.125, 0.1, 0.075, 0.05, 0.0,
+];
 
 /// Share of the gap to a neighbouring set that a late commitment may take.
 const MAX_COMMIT_SHARE: f64 = 1.0 / 3.0;
@@ -65,6 +70,10 @@ pub const COMFORT_ACCEL_MPS2: f64 = 4.0;
 
 /// How much more curvature than the least any path needs a plan may use
 /// when that least is above the comfortable one: room for a margin.
+/// Measured on ISO 3888-2 at 45 km/h (10 trials per expert): 1.5 leaves
+/// d3 driving alone 0/10 but every expert as θd hands off 10/10; 2.0 the
+/// other way round (demo 10/10, hands off 0/10); 1.75 worse than both.
+/// What guidance can follow counts more than how the expert drives alone.
 const NEED_FACTOR: f64 = 1.5;
 
 /// The largest curvature a plan for `speed_mps` may have.
@@ -132,6 +141,69 @@ fn committed(course: &Course, lead_m: f64, hold_m: f64) -> Course {
     c
 }
 
+/// Largest number of courses whose least needed curvature is remembered.
+const NEEDED_MEMO_CAPACITY: usize = 256;
+
+/// The least peak curvature any path through `course` from its start pose
+/// needs (`planner::least_peak_curvature` of the bare corridor), 1/m.
+/// Memoised per course and car: an LP costs about as much as a QP, and
+/// every driver of a course (a dataset's maneuvers, a check's runs, live
+/// sessions) asks it again. `None` if the LP fails.
+fn needed_from_start(course: &Course, vehicle: &VehicleParams) -> Option<f64> {
+    static MEMO: std::sync::Mutex<Option<std::collections::HashMap<String, Option<f64>>>> =
+        std::sync::Mutex::new(None);
+    let key = serde_json::to_string(&(course, vehicle)).ok()?;
+    if let Some(hit) = MEMO
+        .lock()
+        .ok()
+        .and_then(|m| m.as_ref().and_then(|m| m.get(&key).copied()))
+    {
+        return hit;
+    }
+    let shape = CarShape::of(vehicle);
+    let s = &course.start;
+    let bare = Corridor::new(
+        course,
+        &shape,
+        s.x_m,
+        course.finish_x_m + PAST_FINISH_M,
+        s.y_m,
+    );
+    let request = Request {
+        y_start_m: s.y_m,
+        slope_start: s.heading_rad.tan(),
+        curvature_max_per_m: MAX_PLAN_CURVATURE_PER_M,
+        weights: Weights {
+            smoothing_m: 0.0,
+            centre: 0.0,
+        },
+    };
+    let needed = planner::least_peak_curvature(&bare, &request)
+        .ok()
+        .map(|(k, _)| k);
+    if let Ok(mut m) = MEMO.lock() {
+        let m = m.get_or_insert_with(Default::default);
+        if m.len() >= NEEDED_MEMO_CAPACITY {
+            m.clear();
+        }
+        m.insert(key, needed);
+    }
+    needed
+}
+
+/// The curvature a plan at `speed_mps` keeps under: the comfortable one,
+/// or [`NEED_FACTOR`] times what the course needs from its start, never
+/// above the tyres' share [`curvature_limit_per_m`].
+pub fn planned_curvature_per_m(course: &Course, vehicle: &VehicleParams, speed_mps: f64) -> f64 {
+    let limit = curvature_limit_per_m(vehicle, speed_mps);
+    let v = speed_mps.max(MIN_PLAN_SPEED_MPS);
+    let comfort = COMFORT_ACCEL_MPS2 / (v * v);
+    match needed_from_start(course, vehicle) {
+        Some(needed) => limit.min(comfort.max(NEED_FACTOR * needed)),
+        None => limit,
+    }
+}
+
 /// The path `params` plans on `course` from `from` at `speed_mps`.
 pub fn plan(
     course: &Course,
@@ -143,25 +215,40 @@ pub fn plan(
     let shape = CarShape::of(vehicle);
     let x_to = course.finish_x_m + PAST_FINISH_M;
     let kappa = curvature_limit_per_m(vehicle, speed_mps);
-    let mut request = Request {
-        y_start_m: from.y_m,
-        slope_start: from.slope,
-        curvature_max_per_m: kappa,
-        weights: weights(params),
-    };
-    let bare = Corridor::new(course, &shape, from.x_m, x_to, from.y_m);
-    if let Ok((needed, _)) = planner::least_peak_curvature(&bare, &request) {
-        let v = speed_mps.max(MIN_PLAN_SPEED_MPS);
-        let comfort = COMFORT_ACCEL_MPS2 / (v * v);
-        request.curvature_max_per_m = kappa.min(comfort.max(NEED_FACTOR * needed));
-    }
+    let planned = planned_curvature_per_m(course, vehicle, speed_mps);
     let slowness = (1.0 - speed_mps / MAX_TRIAL_SPEED_MPS).clamp(0.0, 1.0);
     let lead = params.lead_m.max(0.0) * slowness;
     let hold = params.start_delay_m.max(0.0) * slowness;
     let clearance = params.clearance_m;
-    let attempts = std::iter::once((lead, hold, clearance))
-        .chain(MARGIN_LADDER.iter().map(|f| (0.0, 0.0, f * clearance)));
-    for (lead, hold, margin) in attempts {
+    let bare = Corridor::new(course, &shape, from.x_m, x_to, from.y_m);
+    let request = |curvature_max_per_m| Request {
+        y_start_m: from.y_m,
+        slope_start: from.slope,
+        curvature_max_per_m,
+        weights: weights(params),
+    };
+    // At the planned curvature with the driver's style, then the margin
+    // ladder; a re-plan from a state the comfortable bound no longer fits
+    // (the course's need was measured from its start) takes the ladder
+    // again up to the tyres' share.
+    let ladder = |k| {
+        std::iter::once((lead, hold, clearance, k)).chain(
+            MARGIN_LADDER
+                .iter()
+                .map(move |f| (0.0, 0.0, f * clearance, k)),
+        )
+    };
+    let attempts = ladder(planned).chain(
+        (planned < kappa)
+            .then(|| {
+                MARGIN_LADDER
+                    .iter()
+                    .map(|f| (0.0, 0.0, f * clearance, kappa))
+            })
+            .into_iter()
+            .flatten(),
+    );
+    for (lead, hold, margin, k) in attempts {
         let corridor = if lead > 0.0 || hold > 0.0 {
             Corridor::new(
                 &committed(course, lead, hold),
@@ -173,13 +260,78 @@ pub fn plan(
         } else {
             bare.clone()
         };
-        if let Ok(path) = planner::plan(&corridor.with_margin(margin), &request) {
+        if let Ok(path) = planner::plan(&corridor.with_margin(margin), &request(k)) {
             return Ok(path);
         }
     }
     Err(RouteError {
         speed_mps,
         curvature_max_per_m: kappa,
-        diagnosis: planner::diagnose(&bare, &request),
+        diagnosis: planner::diagnose(&bare, &request(kappa)),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::expert::styles;
+
+    fn iso3888_2() -> Course {
+        match Course::builtin("iso3888-2") {
+            Some(Ok(c)) => c,
+            other => panic!("built-in iso3888-2: {other:?}"),
+        }
+    }
+
+    fn peak_curvature(path: &SampledPath, from_m: f64, to_m: f64) -> f64 {
+        let n = ((to_m - from_m) / 0.25) as usize;
+        (0..=n)
+            .map(|i| path.at(from_m + 0.25 * i as f64).curvature_per_m.abs())
+            .fold(0.0, f64::max)
+    }
+
+    /// The bound follows the speed: comfortable at 30 km/h (4 m/s² is
+    /// 0.0576/m there, above 1.5 × the 0.0214/m ISO 3888-2 needs at least,
+    /// docs/experts.md), 1.5 × the need at 45 km/h (comfort would be
+    /// 0.0256/m), the tyres' 0.8·μg (0.0283/m) at 60 km/h.
+    #[test]
+    fn the_planned_curvature_is_comfortable_where_the_course_allows() {
+        let course = iso3888_2();
+        let car = VehicleParams::default();
+        let at = |kmh: f64| planned_curvature_per_m(&course, &car, kmh / 3.6);
+        let v30 = 30.0 / 3.6;
+        assert!((at(30.0) - 4.0 / (v30 * v30)).abs() < 1e-9, "{}", at(30.0));
+        assert!(
+            (at(45.0) - 1.5 * 0.0214).abs() < 1.5 * 0.0005,
+            "{}",
+            at(45.0)
+        );
+        let v60 = 60.0 / 3.6;
+        assert!(
+            (at(60.0) - 0.8 * 9.81 / (v60 * v60)).abs() < 1e-9,
+            "{}",
+            at(60.0)
+        );
+    }
+
+    #[test]
+    fn a_slow_plan_through_iso3888_2_keeps_to_the_comfortable_bound() {
+        let course = iso3888_2();
+        let car = VehicleParams::default();
+        let v = 30.0 / 3.6;
+        let s = &course.start;
+        let from = From {
+            x_m: s.x_m,
+            y_m: s.y_m,
+            slope: 0.0,
+        };
+        let path = plan(&course, &car, &styles::expert(0), from, v)
+            .unwrap_or_else(|e| panic!("no plan: {e:?}"));
+        let peak = peak_curvature(&path, s.x_m, course.finish_x_m);
+        // The sampled curvature may exceed the bound on Δ²y by the
+        // interpolation between stations; 2 % covers it.
+        assert!(peak <= 1.02 * 4.0 / (v * v), "peak {peak}/m");
+        // And it turns: the lane change needs at least the course's least.
+        assert!(peak >= 0.0214 * 0.98, "peak {peak}/m");
+    }
 }
