@@ -15,7 +15,11 @@ cones, sets, duration) must be identical and the other metrics agree to
 The fixture was blessed again (`python tests/python/behaviour.py --bless`)
 when the synthetic drivers began planning through the free corridor
 (docs/experts.md): their paths and tracking changed on purpose, so the
-synthetic-expert runs and the dataset are pinned from then on."""
+synthetic-expert runs and the dataset are pinned from then on. Blessed
+once more when the plans began keeping to a comfortable lateral
+acceleration where the course allows (docs/experts.md, The QP): the
+slalom's expert runs moved in their last digits (peak wheel angle 24.08°
+→ 24.05°, the same cones, sets and durations); the CNN run did not."""
 
 import json
 import math

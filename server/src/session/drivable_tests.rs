@@ -66,7 +66,7 @@ fn iso3888_2_passes_the_check_up_to_45_kmh() {
 }
 
 #[test]
-#[ignore = "d3 and d4 hit ISO 3888-2's exit lane at 60 km/h (docs/experts.md, What does not work)"]
+#[ignore = "no expert drives ISO 3888-2 cleanly at a constant 60 km/h (docs/experts.md, What does not work)"]
 fn iso3888_2_passes_the_check_at_60_kmh() {
     let course = iso3888_2();
     let v = check_at(&course, &[60.0]);
