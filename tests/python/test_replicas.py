@@ -191,7 +191,7 @@ def test_kill_a_mid_session_b_aborts_it_and_a_repairs_it(pair):
         async with connect(a.ws_url(sid)) as ws:
             assert (await recv_json(ws))["type"] == "status"
             await ws.send(json.dumps({"type": "control", "command": "start"}))
-            await drive(ws, 2.0, [])
+            await drive(ws, 2.5, [])
             a.kill()
     asyncio.run(half())
 
@@ -206,7 +206,10 @@ def test_kill_a_mid_session_b_aborts_it_and_a_repairs_it(pair):
     a.start()
     status, raw = b.http("GET", f"/api/sessions/{sid}/recording")
     assert status == 200, raw[:200]
-    assert ticks_of(raw) > 30
+    # The recorder flushes a chunk once a second of ticks (30), before the
+    # tick after it: 2.5 s driven (~75 ticks) leaves the first two on disk
+    # whatever the kill catches. (Driving 2.0 s left 30 or 60, by a race.)
+    assert ticks_of(raw) >= 60
     status, row = b.json("GET", f"/api/sessions/{sid}")
     assert row["state"] == "aborted" and row["recording_bytes"] == len(raw), row
 
