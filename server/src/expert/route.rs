@@ -21,6 +21,9 @@
 //!
 //! Pure: no I/O, no randomness.
 
+use std::collections::BTreeMap;
+use std::sync::Mutex;
+
 use super::corridor::{CarShape, Corridor};
 use super::driver::DriverParams;
 use super::path::{Polynomial, SampledPath};
@@ -150,14 +153,9 @@ const NEEDED_MEMO_CAPACITY: usize = 256;
 /// every driver of a course (a dataset's maneuvers, a check's runs, live
 /// sessions) asks it again. `None` if the LP fails.
 fn needed_from_start(course: &Course, vehicle: &VehicleParams) -> Option<f64> {
-    static MEMO: std::sync::Mutex<Option<std::collections::HashMap<String, Option<f64>>>> =
-        std::sync::Mutex::new(None);
+    static MEMO: Mutex<BTreeMap<String, Option<f64>>> = Mutex::new(BTreeMap::new());
     let key = serde_json::to_string(&(course, vehicle)).ok()?;
-    if let Some(hit) = MEMO
-        .lock()
-        .ok()
-        .and_then(|m| m.as_ref().and_then(|m| m.get(&key).copied()))
-    {
+    if let Some(hit) = MEMO.lock().ok().and_then(|m| m.get(&key).copied()) {
         return hit;
     }
     let shape = CarShape::of(vehicle);
@@ -182,7 +180,6 @@ fn needed_from_start(course: &Course, vehicle: &VehicleParams) -> Option<f64> {
         .ok()
         .map(|(k, _)| k);
     if let Ok(mut m) = MEMO.lock() {
-        let m = m.get_or_insert_with(Default::default);
         if m.len() >= NEEDED_MEMO_CAPACITY {
             m.clear();
         }
@@ -231,34 +228,31 @@ pub fn plan(
     // ladder; a re-plan from a state the comfortable bound no longer fits
     // (the course's need was measured from its start) takes the ladder
     // again up to the tyres' share.
-    let ladder = |k| {
-        std::iter::once((lead, hold, clearance, k)).chain(
-            MARGIN_LADDER
-                .iter()
-                .map(move |f| (0.0, 0.0, f * clearance, k)),
-        )
+    let rungs = |k| {
+        MARGIN_LADDER
+            .iter()
+            .map(move |f| (0.0, 0.0, f * clearance, k))
     };
-    let attempts = ladder(planned).chain(
-        (planned < kappa)
-            .then(|| {
-                MARGIN_LADDER
-                    .iter()
-                    .map(|f| (0.0, 0.0, f * clearance, kappa))
-            })
-            .into_iter()
-            .flatten(),
-    );
+    let fallback = (planned < kappa)
+        .then(|| rungs(kappa))
+        .into_iter()
+        .flatten();
+    let attempts = std::iter::once((lead, hold, clearance, planned))
+        .chain(rungs(planned))
+        .chain(fallback);
     for (lead, hold, margin, k) in attempts {
+        let committed_corridor;
         let corridor = if lead > 0.0 || hold > 0.0 {
-            Corridor::new(
+            committed_corridor = Corridor::new(
                 &committed(course, lead, hold),
                 &shape,
                 from.x_m,
                 x_to,
                 from.y_m,
-            )
+            );
+            &committed_corridor
         } else {
-            bare.clone()
+            &bare
         };
         if let Ok(path) = planner::plan(&corridor.with_margin(margin), &request(k)) {
             return Ok(path);

@@ -8,7 +8,7 @@
 //! trials go back to the queue (see `queue`). When it starts again it
 //! repairs its own recordings (`api::recover`) and beats again.
 
-use super::db::Value;
+use super::db::{Row, Value};
 use super::{Index, IndexError};
 use crate::recording::store::SessionId;
 use crate::session::machine::SessionState;
@@ -26,6 +26,17 @@ pub struct ReplicaRow {
     pub url: String,
     /// Its last heartbeat, ms since the epoch.
     pub heartbeat_ms: i64,
+}
+
+impl ReplicaRow {
+    /// From a row of `name, url, heartbeat_ms`.
+    fn of(r: &Row) -> Result<Self, IndexError> {
+        Ok(Self {
+            name: r.text(0, "replicas.name")?,
+            url: r.text(1, "replicas.url")?,
+            heartbeat_ms: r.int(2, "replicas.heartbeat_ms")?,
+        })
+    }
 }
 
 /// What one sweep over stale replicas did.
@@ -75,14 +86,7 @@ impl Index {
                 &[name.into()],
             )
         })?;
-        row.map(|r| {
-            Ok(ReplicaRow {
-                name: r.text(0, "replicas.name")?,
-                url: r.text(1, "replicas.url")?,
-                heartbeat_ms: r.int(2, "replicas.heartbeat_ms")?,
-            })
-        })
-        .transpose()
+        row.as_ref().map(ReplicaRow::of).transpose()
     }
 
     /// The replica that owns session `id` (none for sessions recorded
@@ -112,14 +116,7 @@ impl Index {
                 &[id.to_string().into(), self.replica.as_ref().into()],
             )
         })?;
-        row.map(|r| {
-            Ok(ReplicaRow {
-                name: r.text(0, "replicas.name")?,
-                url: r.text(1, "replicas.url")?,
-                heartbeat_ms: r.int(2, "replicas.heartbeat_ms")?,
-            })
-        })
-        .transpose()
+        row.as_ref().map(ReplicaRow::of).transpose()
     }
 
     /// Close what replicas whose heartbeat is older than `stale_before_ms`
