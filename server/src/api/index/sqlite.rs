@@ -30,11 +30,28 @@ impl Sqlite {
     }
 
     fn from_connection(conn: Connection) -> Result<Self, IndexError> {
+        let patience = std::time::Duration::from_secs(5);
+        conn.busy_timeout(patience)?;
         // WAL: readers do not block the writer; NORMAL sync is durable
         // enough for an index that can be rebuilt from the recordings.
-        conn.pragma_update(None, "journal_mode", "WAL")?;
+        // Switching a new file to WAL needs it to itself, and SQLite
+        // answers "database is locked" at once, without its busy handler,
+        // while a second opener (two processes starting on one data dir)
+        // has it open: retried until the same patience is spent (the index
+        // suite's two-openers case failed about 1 run in 20 without).
+        let deadline = std::time::Instant::now() + patience;
+        loop {
+            match conn.pragma_update(None, "journal_mode", "WAL") {
+                Err(rusqlite::Error::SqliteFailure(e, _))
+                    if e.code == rusqlite::ErrorCode::DatabaseBusy
+                        && std::time::Instant::now() < deadline =>
+                {
+                    std::thread::sleep(std::time::Duration::from_millis(5));
+                }
+                other => break other?,
+            }
+        }
         conn.pragma_update(None, "synchronous", "NORMAL")?;
-        conn.busy_timeout(std::time::Duration::from_secs(5))?;
         Ok(Self {
             conn: Arc::new(Mutex::new(conn)),
         })
