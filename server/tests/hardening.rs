@@ -439,3 +439,23 @@ async fn protocol_faults_close_with_their_rfc_6455_codes() {
     );
     api.state.shutdown().await;
 }
+
+/// A CLI whose stdout is closed before it prints (the reader of a pipe
+/// went away, as with `| head`) stops quietly: success, no panic.
+#[test]
+fn the_cli_stops_quietly_when_its_reader_goes_away() {
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_drivecoach"))
+        .args(["run", "--mode", "demo", "--driver", "d1", "--expert", "d1"])
+        .args(["--trials", "4", "--seed", "1", "--json"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap_or_else(|e| panic!("{e}"));
+    // The trials take a while; the pipe's only reader is gone long before
+    // the report is written.
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap_or_else(|e| panic!("{e}"));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{:?}: {stderr}", out.status);
+    assert!(!stderr.contains("panicked"), "{stderr}");
+}

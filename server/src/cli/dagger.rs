@@ -48,7 +48,7 @@ pub fn run(args: DaggerArgs) -> anyhow::Result<()> {
         .iter()
         .filter(|m| m.source == Source::Dagger)
         .collect();
-    println!(
+    outln!(
         "{} rollouts in the dataset now ({} samples), {} added in {:.1} s",
         rollouts.len(),
         rollouts.iter().map(|m| m.ticks).sum::<u64>(),

@@ -123,7 +123,7 @@ pub fn run(args: DatasetArgs) -> anyhow::Result<()> {
         .iter()
         .filter(|m| m.split == Split::Test)
         .count();
-    println!(
+    outln!(
         "{} maneuvers ({} train / {} test), {} samples, {} draws rejected, {:.1} s, in {}",
         manifest.maneuvers.len(),
         manifest.maneuvers.len() - test,
@@ -157,7 +157,7 @@ pub fn run(args: DatasetArgs) -> anyhow::Result<()> {
             .filter(|c| c.split == Some(Split::Test))
             .map(|c| c.name.as_str())
             .collect();
-        println!(
+        outln!(
             "{} courses, {} held out for the test split{}",
             manifest.courses.len(),
             held.len(),
@@ -168,9 +168,9 @@ pub fn run(args: DatasetArgs) -> anyhow::Result<()> {
             }
         );
     }
-    println!("driver  maneuvers  samples  speed km/h      wheel angle deg");
+    outln!("driver  maneuvers  samples  speed km/h      wheel angle deg");
     for (name, (n, s, vlo, vhi, wlo, whi)) in per_driver {
-        println!("{name:<7} {n:>9}  {s:>7}  {vlo:5.1} – {vhi:5.1}  {wlo:7.1} – {whi:6.1}");
+        outln!("{name:<7} {n:>9}  {s:>7}  {vlo:5.1} – {vhi:5.1}  {wlo:7.1} – {whi:6.1}");
     }
     Ok(())
 }

@@ -149,16 +149,20 @@ pub fn evaluate(data: &std::path::Path, model: &std::path::Path) -> anyhow::Resu
 pub fn run(args: EvalArgs) -> anyhow::Result<()> {
     let e = evaluate(&args.data, &args.model)?;
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&e)?);
+        outln!("{}", serde_json::to_string_pretty(&e)?);
     } else {
-        println!("split   samples   MSE (rad²)   R²");
-        println!(
+        outln!("split   samples   MSE (rad²)   R²");
+        outln!(
             "train  {:>8}   {:.3e}   {:.4}",
-            e.train.samples, e.train.mse_rad2, e.train.r2
+            e.train.samples,
+            e.train.mse_rad2,
+            e.train.r2
         );
-        println!(
+        outln!(
             "test   {:>8}   {:.3e}   {:.4}",
-            e.test.samples, e.test.mse_rad2, e.test.r2
+            e.test.samples,
+            e.test.mse_rad2,
+            e.test.r2
         );
     }
     Ok(())

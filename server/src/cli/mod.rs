@@ -1,5 +1,25 @@
 //! Command-line interface: one clap definition, one module per subcommand.
 //! Only wiring lives here; the work is done by the library layers.
+//!
+//! Subcommands print with [`outln!`]/[`out!`], which return a write error
+//! instead of panicking: `drivecoach run … | head` stops quietly when the
+//! reader goes away.
+
+/// `println!` to stdout that propagates the write error with `?`.
+macro_rules! outln {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        writeln!(std::io::stdout(), $($t)*)?
+    }};
+}
+
+/// `print!` to stdout that propagates the write error with `?`.
+macro_rules! out {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        write!(std::io::stdout(), $($t)*)?
+    }};
+}
 
 mod course;
 mod dagger;
@@ -70,9 +90,19 @@ pub fn main() -> ExitCode {
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
+        // The reader of stdout went away (`| head`): nothing left to tell.
+        Err(e) if closed_stdout(&e) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e:#}");
             ExitCode::from(1)
         }
     }
+}
+
+/// Whether `e` is a write to a closed pipe.
+fn closed_stdout(e: &anyhow::Error) -> bool {
+    e.chain().any(|c| {
+        c.downcast_ref::<std::io::Error>()
+            .is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe)
+    })
 }

@@ -24,13 +24,13 @@ pub enum ProgramCmd {
 pub fn run(cmd: ProgramCmd) -> anyhow::Result<()> {
     match cmd {
         ProgramCmd::Schema => {
-            println!("{}", serde_json::to_string_pretty(&program_schema())?);
+            outln!("{}", serde_json::to_string_pretty(&program_schema())?);
         }
         ProgramCmd::Check { file } => {
             let text = std::fs::read_to_string(&file)
                 .with_context(|| format!("{}: reading the file", file.display()))?;
             let p = Program::from_json_str(&text).with_context(|| file.display().to_string())?;
-            println!(
+            outln!(
                 "ok: {}, {} steps, {} runs",
                 p.name,
                 p.steps.len(),

@@ -82,12 +82,12 @@ pub fn run(args: ReportArgs) -> anyhow::Result<()> {
         .with_context(|| format!("writing the report to {}", args.out.display()))?;
     let r = &eval.report;
     if args.json {
-        println!("{}", serde_json::to_string_pretty(r)?);
+        outln!("{}", serde_json::to_string_pretty(r)?);
         return Ok(());
     }
     let cut =
         |c: Option<f64>| c.map_or_else(|| "n/a".to_owned(), |c| format!("{:.0} %", 100.0 * c));
-    println!(
+    outln!(
         "paper trials: {}/{} cone-free ({:.2} s wall); many: {}/{} cone-free ({:.1} %); novice cone hits cut by guidance: fixed {}, fading {}",
         r.paper.summary.cone_free,
         r.paper.trials.len(),
@@ -98,9 +98,9 @@ pub fn run(args: ReportArgs) -> anyhow::Result<()> {
         cut(r.novice.cut_fixed),
         cut(r.novice.cut_fading)
     );
-    println!("smoothness: {}", r.smoothness.verdict);
+    outln!("smoothness: {}", r.smoothness.verdict);
     for f in files {
-        println!("wrote {}", f.display());
+        outln!("wrote {}", f.display());
     }
     Ok(())
 }

@@ -229,21 +229,21 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
             } else {
                 ""
             };
-            println!(
+            outln!(
                 "trial {trial:3}  {verdict}  score {:3}{assisted}  hands off {:.1} s  guidance work {:.0} %",
                 m.score,
                 m.assistance.hands_off_s,
                 100.0 * m.assistance.guidance_work_share
             );
             for r in m.verdict.reasons.iter().take(MAX_REASONS_SHOWN) {
-                println!("            {:6.2} s  {}", r.time_s, r.text);
+                outln!("            {:6.2} s  {}", r.time_s, r.text);
             }
             let more = m.verdict.reasons.len().saturating_sub(MAX_REASONS_SHOWN)
                 + m.verdict.omitted as usize;
             if more > 0 {
-                println!("            … and {more} more");
+                outln!("            … and {more} more");
             }
-            println!(
+            outln!(
                 "            completed {:5}  cones {:2}  speed {:4.1}–{:4.1} km/h  peak θ {:5.1}°  rms θ̇ {:5.1}°/s  reversals {:5.1}/min  peak a_y {:4.2} m/s²  peak jerk {:5.1} m/s³",
                 m.completed,
                 m.cones_hit,
@@ -265,10 +265,10 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         trials: lines,
     };
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&report)?);
+        outln!("{}", serde_json::to_string_pretty(&report)?);
     } else {
         let s = &report.summary;
-        println!(
+        outln!(
             "{} trials: {} passed, {} assisted, {} completed, {} cone-free (success {:.1} %), {} cones hit; means: peak θ {:.1}°, rms θ̇ {:.1}°/s, reversals {:.1}/min, peak a_y {:.2} m/s², rms error vs expert {:.2}°; {:.2} s wall",
             report.trials.len(),
             s.passed,

@@ -102,12 +102,13 @@ pub fn run(args: StudyArgs) -> anyhow::Result<()> {
     let result = result.context("running the study")?;
     let wall_s = started.elapsed().as_secs_f64();
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&result)?);
+        outln!("{}", serde_json::to_string_pretty(&result)?);
     } else {
-        print!("{}", markdown(&result));
-        println!(
+        out!("{}", markdown(&result));
+        outln!(
             "\n{} runs in {wall_s:.1} s wall ({} threads).",
-            result.runs, cfg.threads
+            result.runs,
+            cfg.threads
         );
     }
     Ok(())
