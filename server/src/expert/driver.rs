@@ -78,24 +78,38 @@ fn full_prediction() -> f64 {
 }
 
 /// Weight of the heading error in the previewed error: 1 is plain pure
-/// pursuit (damping ratio 0.71 without delays); 1.4 gives ≈ 1.0, which the
-/// driver's own delays bring back to a lightly damped, human-looking response.
-const HEADING_WEIGHT: f64 = 1.4;
-
-/// Largest share of μ·g a driver steers for: above it the tyres saturate
-/// and steering more only scrubs. The wheel angle it allows goes through
-/// the same steady-state steering (wheelbase plus understeer) as the
-/// command: capping at the wheelbase alone (as before) held the wheel at
-/// 0.75 μg at 60 km/h, below the 0.8 μg a plan may use, and every expert
-/// fell behind its plan in ISO 3888-2 (docs/experts.md).
-const STEER_LIMIT_SHARE: f64 = 0.95;
-
-/// Time the car takes to turn a steering input into curvature, which an
-/// experienced driver has learned to steer ahead of, s. Measured: 0.25 s
-/// (the value before the corridor planner) turned every driver in too
-/// early on the ISO 3888 lanes; 0.05 s left them on the plan
+/// pursuit (damping ratio 0.71 without delays). 1.4 (damping ≈ 1.0 before
+/// the delays) was used until the experts had to keep to 0.1 m margins in
+/// ISO 3888-2: on random 15–60 km/h profiles there, 20 trials each, d1–d4
+/// drove 14/20/13/14 cone-free with 1.4 and 17/20/17/17 with 1.0, every
+/// constant-speed cell and 50 generated courses clean with both
 /// (docs/experts.md).
-const VEHICLE_RESPONSE_S: f64 = 0.05;
+const HEADING_WEIGHT: f64 = 1.0;
+
+/// Largest share of μ·g a driver steers for. The wheel angle it allows
+/// goes through the same steady-state steering (wheelbase plus understeer)
+/// as the command: capping at the wheelbase alone (as before) held the
+/// wheel at 0.75 μg at 60 km/h, below the 0.8 μg a plan may use. Above 1
+/// the front tyres saturate and more steering only scrubs, but a driver
+/// that has fallen behind a plan at 0.8 μg needs the room to catch up for
+/// a moment: with 0.95, ISO 3888-2 at a constant 60 km/h was 0/20 for every
+/// expert, the wanted angle sitting at the cap through the lane change
+/// while the car drifted 0.2 m outside its plan; with 1.2 it is 20/20
+/// (docs/experts.md).
+const STEER_LIMIT_SHARE: f64 = 1.2;
+
+/// The time the car takes to turn a steering input into curvature, which
+/// an experienced driver has learned to steer ahead of, as a share of the
+/// lateral mode's time constant m·v/(C_f + C_r) of the bicycle model
+/// (0.06 s at 30 km/h, 0.12 s at 60 km/h for the default car): it grows
+/// with speed. Measured on ISO 3888-2 (20 trials per expert and cell): a
+/// fixed 0.05 s (the value until then) left every expert behind its plan
+/// at 60 km/h; a fixed 0.1 s turned d3 and d4 in too early at 30 km/h
+/// (0/20); 0.84 of the time constant (0.05 s at 30, 0.1 s at 60 km/h)
+/// drives every constant-speed cell clean, 1.0 of it drives random
+/// profiles worse alone (15/20/13/13 against 17/20/17/17) and slightly
+/// better as a guidance target (docs/experts.md).
+const VEHICLE_RESPONSE_SHARE: f64 = 0.84;
 
 /// Speeds between which the driver's prediction takes in the car's yaw
 /// rate, from none to all, m/s (15 and 30 km/h).
@@ -295,7 +309,9 @@ impl HumanDriver {
         let angle = course_angle + car_curvature * ahead_m;
         let here = self.path.at(x_m);
         let error = (here.y_m - y_m) + HEADING_WEIGHT * preview * (here.slope.atan() - angle).tan();
-        let anticipation_m = speed * (ANTICIPATION_SHARE * delays_s + VEHICLE_RESPONSE_S);
+        let response_s = VEHICLE_RESPONSE_SHARE * v.mass_kg * speed
+            / (v.cornering_stiffness_front_n_per_rad + v.cornering_stiffness_rear_n_per_rad);
+        let anticipation_m = speed * (ANTICIPATION_SHARE * delays_s + response_s);
         let feedforward = self.path.at(car.x_m + anticipation_m).curvature_per_m;
         let curvature = feedforward + 2.0 * error / (preview * preview);
         let steer_per_curvature =

@@ -30,7 +30,7 @@ fn check_at(course: &Course, speeds_kmh: &[f64]) -> Verdict {
 }
 
 #[test]
-fn every_shipped_course_but_iso3888_2_passes_the_check_experts_included() {
+fn every_shipped_course_passes_the_check_experts_included() {
     let courses = shipped_courses();
     let names: Vec<&str> = courses.iter().map(|c| c.name.as_str()).collect();
     assert!(
@@ -39,7 +39,7 @@ fn every_shipped_course_but_iso3888_2_passes_the_check_experts_included() {
             .all(|n| names.contains(n)),
         "{names:?}"
     );
-    for course in courses.iter().filter(|c| c.name != "iso3888-2") {
+    for course in &courses {
         let v = check_at(course, &DEFAULT_SPEEDS_KMH);
         assert!(
             v.is_drivable(),
@@ -49,28 +49,6 @@ fn every_shipped_course_but_iso3888_2_passes_the_check_experts_included() {
         );
         assert_eq!(v.runs, 4 * 4 * DEFAULT_SEEDS as usize, "{}", course.name);
     }
-}
-
-fn iso3888_2() -> Course {
-    Course::builtin("iso3888-2")
-        .and_then(Result::ok)
-        .unwrap_or_else(|| panic!("built-in course iso3888-2"))
-}
-
-#[test]
-fn iso3888_2_passes_the_check_up_to_45_kmh() {
-    let course = iso3888_2();
-    let v = check_at(&course, &[15.0, 30.0, 45.0]);
-    assert!(v.is_drivable(), "{:#?}", v.describe(&course));
-    assert_eq!(v.runs, 4 * 3 * DEFAULT_SEEDS as usize);
-}
-
-#[test]
-#[ignore = "no expert drives ISO 3888-2 cleanly at a constant 60 km/h (docs/experts.md, What does not work)"]
-fn iso3888_2_passes_the_check_at_60_kmh() {
-    let course = iso3888_2();
-    let v = check_at(&course, &[60.0]);
-    assert!(v.is_drivable(), "{:#?}", v.describe(&course));
 }
 
 #[test]
