@@ -22,7 +22,7 @@ slalom's expert runs moved in their last digits (peak wheel angle 24.08°
 → 24.05°, the same cones, sets and durations); the CNN run did not.
 Blessed again when the drivers' tracking changed (plain pure pursuit,
 a steering cap of 1.2 μg, anticipation of the car's speed-dependent
-response; docs/experts.md): on the slalom the experts' peak wheel angle
+response and of 0.6 of the driver's own delays; docs/experts.md): on the slalom the experts' peak wheel angle
 fell from 24–27° to 21–23° and their RMS steering rate from 12–15 to
 9–11 °/s, with the same cones and durations; the CNN run is unchanged."""
 

@@ -55,11 +55,11 @@ pub fn rollout_spec(
         speed: SpeedSpec::Profile { profile },
         plant: plant.clone(),
         label: Label::Passenger {
-            driver: DriverSpec {
+            driver: Box::new(DriverSpec {
                 params: varied.clone(),
                 seed: Some(driver_seed),
                 disturbance: None,
-            },
+            }),
             label,
         },
         ..SessionSpec::new(Mode::Autopilot, course.clone(), ExpertChoice::Cnn, seed)

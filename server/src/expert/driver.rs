@@ -67,6 +67,15 @@ pub struct DriverParams {
     /// command acts). Experts predict; the novice hardly does.
     #[serde(default = "full_prediction")]
     pub prediction: f64,
+    /// Share of its own delays (reaction, arm lag, half a hold) the driver
+    /// feeds the planned curvature forward over ([`ANTICIPATION_SHARE`]
+    /// for the experts).
+    #[serde(default = "expert_anticipation")]
+    pub anticipation_share: f64,
+    /// How much of the car's response time m·v/(C_f + C_r) the driver
+    /// steers ahead of ([`VEHICLE_RESPONSE_SHARE`] for the experts).
+    #[serde(default = "expert_response")]
+    pub response_share: f64,
     /// Grip stiffness, N·m/rad.
     pub grip_stiffness_nm_per_rad: f64,
     /// Grip damping, N·m·s/rad.
@@ -75,6 +84,14 @@ pub struct DriverParams {
 
 fn full_prediction() -> f64 {
     1.0
+}
+
+fn expert_anticipation() -> f64 {
+    ANTICIPATION_SHARE
+}
+
+fn expert_response() -> f64 {
+    VEHICLE_RESPONSE_SHARE
 }
 
 /// Weight of the heading error in the previewed error: 1 is plain pure
@@ -102,14 +119,15 @@ const STEER_LIMIT_SHARE: f64 = 1.2;
 /// an experienced driver has learned to steer ahead of, as a share of the
 /// lateral mode's time constant m·v/(C_f + C_r) of the bicycle model
 /// (0.06 s at 30 km/h, 0.12 s at 60 km/h for the default car): it grows
-/// with speed. Measured on ISO 3888-2 (20 trials per expert and cell): a
-/// fixed 0.05 s (the value until then) left every expert behind its plan
-/// at 60 km/h; a fixed 0.1 s turned d3 and d4 in too early at 30 km/h
-/// (0/20); 0.84 of the time constant (0.05 s at 30, 0.1 s at 60 km/h)
-/// drives every constant-speed cell clean, 1.0 of it drives random
-/// profiles worse alone (15/20/13/13 against 17/20/17/17) and slightly
-/// better as a guidance target (docs/experts.md).
-const VEHICLE_RESPONSE_SHARE: f64 = 0.84;
+/// with speed, and the share covers the hand's give as well. Measured on
+/// ISO 3888-2 (20 trials per expert and cell): a fixed 0.05 s (the value
+/// until then) left every expert behind its plan at 60 km/h; a fixed 0.1 s
+/// turned d3 and d4 in too early at 30 km/h (0/20); with
+/// [`ANTICIPATION_SHARE`] 0.6, a share of 1.4 (0.08 s at 30 km/h, 0.17 s
+/// at 60) drives every constant-speed cell clean and the most random
+/// profiles; 1.7 with 0.6, or 1.4 with 0.5, lose 60 km/h or the experts
+/// as a guidance target at 45 km/h (docs/experts.md).
+pub const VEHICLE_RESPONSE_SHARE: f64 = 1.4;
 
 /// Speeds between which the driver's prediction takes in the car's yaw
 /// rate, from none to all, m/s (15 and 30 km/h).
@@ -120,8 +138,15 @@ const YAW_PREDICTION_FULL_MPS: f64 = 30.0 / 3.6;
 /// feeds the planned curvature forward over: the arm's lag is first order,
 /// so a command is mostly in force before a full lag has passed, and
 /// anticipating all of it steers early (measured: 0.8 against 1.0 on the
-/// ISO 3888 courses, docs/experts.md).
-const ANTICIPATION_SHARE: f64 = 0.8;
+/// ISO 3888 courses, docs/experts.md). With the car's response anticipated
+/// in proportion to speed ([`VEHICLE_RESPONSE_SHARE`]) the delays' share
+/// fell to 0.6: on random 15–60 km/h profiles through ISO 3888-2 the
+/// slower experts turned in early at 30–40 km/h and came back late
+/// (0.24 m either side of the plan); 0.6 with 1.4 of the car's time
+/// constant drove 38/38/39/37 of 40 there against 34/38/33/33 with 0.8
+/// and 0.84, and 59/59/60/60 against 56/60/55/57 of 60 on seed 7, never
+/// tuned on (docs/experts.md).
+pub const ANTICIPATION_SHARE: f64 = 0.6;
 
 /// A driver re-plans when the speed has grown by more than this factor
 /// since its plan: the plan's curvature bound was for the slower speed. A
@@ -309,9 +334,9 @@ impl HumanDriver {
         let angle = course_angle + car_curvature * ahead_m;
         let here = self.path.at(x_m);
         let error = (here.y_m - y_m) + HEADING_WEIGHT * preview * (here.slope.atan() - angle).tan();
-        let response_s = VEHICLE_RESPONSE_SHARE * v.mass_kg * speed
+        let response_s = p.response_share * v.mass_kg * speed
             / (v.cornering_stiffness_front_n_per_rad + v.cornering_stiffness_rear_n_per_rad);
-        let anticipation_m = speed * (ANTICIPATION_SHARE * delays_s + response_s);
+        let anticipation_m = speed * (p.anticipation_share * delays_s + response_s);
         let feedforward = self.path.at(car.x_m + anticipation_m).curvature_per_m;
         let curvature = feedforward + 2.0 * error / (preview * preview);
         let steer_per_curvature =

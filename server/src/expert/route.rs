@@ -49,7 +49,8 @@ const MIN_PLAN_SPEED_MPS: f64 = 3.0;
 /// 0.125 and 0.075 were added with the comfortable curvature bound: at
 /// 45 km/h ISO 3888-2 then fits 0.12–0.13 m, and d3 (clearance 1 m) fell
 /// from 0.125 to the 0.1 rung and hit the return set (0/10 → 10/10).
-/// Each infeasible rung costs one QP (tens of milliseconds).
+/// Each rung tried costs one QP (tens of milliseconds); they are searched
+/// by bisection ([`widest_rung`]).
 const MARGIN_LADDER: [f64; 11] = [
     1.0, 0.5, 0.35, 0.25, 0.2, 0.15, 0.125, 0.1, 0.075, 0.05, 0.0,
 ];
@@ -201,6 +202,30 @@ pub fn planned_curvature_per_m(course: &Course, vehicle: &VehicleParams, speed_m
     }
 }
 
+/// The plan at the widest rung of [`MARGIN_LADDER`] that `try_rung`
+/// admits (it is given the rung's share of the clearance). Feasibility is
+/// monotone in the margin — a wider margin only narrows the corridor — so
+/// a bisection finds the rung trying each in turn would: the widest first
+/// (the usual answer), then none at all, then halves, at most 6 QPs of
+/// the ladder's 11.
+fn widest_rung(mut try_rung: impl FnMut(f64) -> Option<SampledPath>) -> Option<SampledPath> {
+    let last = MARGIN_LADDER.len() - 1;
+    if let Some(path) = try_rung(MARGIN_LADDER[0]) {
+        return Some(path);
+    }
+    let mut best = try_rung(MARGIN_LADDER[last])?;
+    // The rung at `infeasible` fails; the one at `feasible` gave `best`.
+    let (mut infeasible, mut feasible) = (0, last);
+    while feasible - infeasible > 1 {
+        let mid = (infeasible + feasible) / 2;
+        match try_rung(MARGIN_LADDER[mid]) {
+            Some(path) => (feasible, best) = (mid, path),
+            None => infeasible = mid,
+        }
+    }
+    Some(best)
+}
+
 /// The path `params` plans on `course` from `from` at `speed_mps`.
 pub fn plan(
     course: &Course,
@@ -228,19 +253,7 @@ pub fn plan(
     // ladder; a re-plan from a state the comfortable bound no longer fits
     // (the course's need was measured from its start) takes the ladder
     // again up to the tyres' share.
-    let rungs = |k| {
-        MARGIN_LADDER
-            .iter()
-            .map(move |f| (0.0, 0.0, f * clearance, k))
-    };
-    let fallback = (planned < kappa)
-        .then(|| rungs(kappa))
-        .into_iter()
-        .flatten();
-    let attempts = std::iter::once((lead, hold, clearance, planned))
-        .chain(rungs(planned))
-        .chain(fallback);
-    for (lead, hold, margin, k) in attempts {
+    let attempt = |lead: f64, hold: f64, margin: f64, k: f64| {
         let committed_corridor;
         let corridor = if lead > 0.0 || hold > 0.0 {
             committed_corridor = Corridor::new(
@@ -254,7 +267,18 @@ pub fn plan(
         } else {
             &bare
         };
-        if let Ok(path) = planner::plan(&corridor.with_margin(margin), &request(k)) {
+        planner::plan(&corridor.with_margin(margin), &request(k)).ok()
+    };
+    // Without a late commitment (at 60 km/h) the style's plan is the
+    // ladder's first rung: not solved twice.
+    if lead > 0.0 || hold > 0.0 {
+        if let Some(path) = attempt(lead, hold, clearance, planned) {
+            return Ok(path);
+        }
+    }
+    let bounds = [Some(planned), (planned < kappa).then_some(kappa)];
+    for k in bounds.into_iter().flatten() {
+        if let Some(path) = widest_rung(|f| attempt(0.0, 0.0, f * clearance, k)) {
             return Ok(path);
         }
     }
@@ -282,6 +306,30 @@ mod tests {
         (0..=n)
             .map(|i| path.at(from_m + 0.25 * i as f64).curvature_per_m.abs())
             .fold(0.0, f64::max)
+    }
+
+    /// The bisection answers what trying every rung in turn answers, for
+    /// every place the feasible margins can end, with at most 6 tries.
+    #[test]
+    fn the_widest_rung_is_the_first_feasible_one_in_turn() {
+        let path = |f: f64| SampledPath::straight(f);
+        for widest_ok in 0..=MARGIN_LADDER.len() {
+            // Rungs from `widest_ok` on are feasible (none if past the end).
+            let feasible = |f: f64| {
+                MARGIN_LADDER
+                    .iter()
+                    .position(|&r| r == f)
+                    .is_some_and(|i| i >= widest_ok)
+            };
+            let in_turn = MARGIN_LADDER.iter().copied().find(|&f| feasible(f));
+            let mut tries = 0;
+            let found = widest_rung(|f| {
+                tries += 1;
+                feasible(f).then(|| path(f))
+            });
+            assert_eq!(found, in_turn.map(path), "feasible from rung {widest_ok}");
+            assert!(tries <= 6, "{tries} tries, feasible from rung {widest_ok}");
+        }
     }
 
     /// The bound follows the speed: comfortable at 30 km/h (4 m/s² is

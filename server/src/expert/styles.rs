@@ -62,6 +62,8 @@ fn driver(
         motor_noise_time_s: 0.4,
         torque_compensation: 0.9,
         prediction: 1.0,
+        anticipation_share: super::driver::ANTICIPATION_SHARE,
+        response_share: super::driver::VEHICLE_RESPONSE_SHARE,
         grip_stiffness_nm_per_rad: 12.0,
         grip_damping_nms_per_rad: 0.5,
     }
@@ -127,6 +129,13 @@ pub fn novice() -> DriverParams {
         correction_threshold_rad: 8f64.to_radians(),
         torque_compensation: 0.3,
         prediction: 0.0,
+        // The anticipation every driver had before the experts learned
+        // the car's speed-dependent lag (docs/experts.md, Tracking at the
+        // limit): with the experts' 0.6 and 1.4 the novice hit 654 cones
+        // on ISO 3888-2 unguided (586 with these) and guidance left 27–31 %
+        // of them (19–23 % with these).
+        anticipation_share: 0.8,
+        response_share: 0.84,
         grip_stiffness_nm_per_rad: 6.0,
         grip_damping_nms_per_rad: 0.3,
         ..driver(

@@ -172,8 +172,9 @@ pub enum Label {
     /// A synthetic expert riding along, hands off the wheel, seeing what
     /// the expert sees (DAgger: the CNN drives, the passenger labels).
     Passenger {
-        /// The passenger.
-        driver: DriverSpec,
+        /// The passenger (boxed: a driver's parameters are most of the
+        /// label's size).
+        driver: Box<DriverSpec>,
         /// Wanted or intended.
         label: LabelKind,
     },

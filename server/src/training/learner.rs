@@ -203,6 +203,8 @@ impl LearnerModel {
             motor_noise_rad: mix(n.motor_noise_rad, e.motor_noise_rad),
             motor_noise_time_s: mix(n.motor_noise_time_s, e.motor_noise_time_s),
             prediction: mix(n.prediction, e.prediction),
+            anticipation_share: mix(n.anticipation_share, e.anticipation_share),
+            response_share: mix(n.response_share, e.response_share),
             torque_compensation: mix(n.torque_compensation, e.torque_compensation)
                 * (1.0 - self.reliance_compensation * r),
             grip_stiffness_nm_per_rad: mix(
